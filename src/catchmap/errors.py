@@ -1,0 +1,17 @@
+"""Errors a user can cause, rooted in one base class so the CLI can report them in one line."""
+
+
+class CatchmapError(Exception):
+    """Base class of every error catchmap raises on purpose."""
+
+
+class ThrowFileError(CatchmapError):
+    """A throw file is malformed, too short, or cannot be read."""
+
+
+class InvalidParameter(CatchmapError, ValueError):
+    """A parameter is out of its valid range."""
+
+
+class UnreachableThrow(CatchmapError):
+    """A throw cannot be aimed at, or never reaches, the catching region."""

@@ -1,0 +1,185 @@
+"""The arm: kinematics of the catch point, dynamics and limits, from Pinocchio.
+
+The model is the URDF in ``catchmap/models`` (the one source of truth for the arm's
+numbers; the MuJoCo scene is compiled from the same file). The hand's finger joints are
+locked at their open pose, so :class:`Robot` is the 4-DOF arm carrying a rigid hand.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from catchmap.errors import InvalidParameter
+
+URDF_PATH = Path(str(resources.files("catchmap") / "models" / "wam4.urdf"))
+
+# The arm's base plate stands on a 0.5 m pedestal (DESIGN §2): J1 at 0.846 m.
+PEDESTAL_HEIGHT_M = 0.5
+ARM_JOINTS = ("j1", "j2", "j3", "j4")
+FINGER_JOINTS = ("f1_prox", "f1_dist", "f2_prox", "f2_dist", "f3_prox", "f3_dist")
+CATCH_FRAME = "catch"
+# Barrett's home pose, folded against the joint limits [rad].
+Q_HOME = np.array([0.0, -1.96, 0.0, 3.1])
+# Waiting pose before a throw: hand raised in front of the shoulder, elbow bent [rad].
+Q_READY = np.array([0.0, 0.4, 0.0, 2.0])
+
+
+@dataclass(frozen=True)
+class ArmProfile:
+    """Joint limits of one actuation of the arm (the links are the same for every profile).
+
+    Attributes:
+        name: the profile's name.
+        tau_max: symmetric torque limit per joint in [N m], shape (4,).
+        qd_max: symmetric velocity limit per joint in [rad/s], shape (4,).
+        armature: reflected rotor inertia per joint in [kg m^2], shape (4,).
+        source: where the numbers come from, in one line.
+    """
+
+    name: str
+    tau_max: tuple[float, float, float, float]
+    qd_max: tuple[float, float, float, float]
+    armature: tuple[float, float, float, float]
+    source: str
+
+
+# Reflected motor inertias of the stock gearing (Barrett WAM, libbarrett wam4.conf rotor
+# inertias times gear ratio squared), DESIGN §5. The high-speed profile keeps them: a
+# conservative choice, since faster (lower-ratio) drives would reflect less inertia.
+_ARMATURE_STOCK = (0.205, 0.094, 0.094, 0.035)
+
+PROFILES: dict[str, ArmProfile] = {
+    # Barrett's motor data through the stock cable drives (DESIGN §2): continuous torque
+    # and no-load speed at the joint. It cannot velocity-match an 8 m/s ball: the elbow
+    # alone must turn at ~30 rad/s at the catch (catchmap.mapping feasibility check).
+    "stock": ArmProfile(
+        name="stock",
+        tau_max=(62.6, 84.2, 50.1, 26.8),
+        qd_max=(2.4, 3.5, 6.0, 5.6),
+        armature=_ARMATURE_STOCK,
+        source="Barrett WAM motor data: continuous torque, no-load speed at the joint",
+    ),
+    # An assumption, not a product: the same links driven by actuators fast enough for
+    # velocity-matched catches of 8-10 m/s balls.
+    # Speed: the joint speed a catch requires is J_F^-1 v_ball at the crossing of the
+    # catching surface, whatever the mapping's free terms are (DESIGN §1). Over 2000 seeded
+    # throws of the paper scenario (`python scripts/derive_highspeed_profile.py`) its
+    # maximum is (9.14, 17.02, -, 33.37) rad/s for (J1, J2, J3, J4) (median 3.1, 11.4, -,
+    # 27.6; J3 is held at 0 by the mapping). The limit is that maximum times 1.3, for the
+    # approach before the catch, rounded up; J3 gets J2's.
+    # Torque: three times the stock continuous torque, the usual short-term peak of
+    # brushless servo drives; a throw lasts under 0.5 s.
+    "highspeed": ArmProfile(
+        name="highspeed",
+        tau_max=(187.8, 252.6, 150.3, 80.4),
+        qd_max=(12.0, 23.0, 23.0, 44.0),
+        armature=_ARMATURE_STOCK,
+        source="assumption: speed from the catch requirement x 1.3, torque 3x stock",
+    ),
+}
+DEFAULT_PROFILE = "highspeed"
+
+
+def get_profile(name: str) -> ArmProfile:
+    """The arm profile called ``name``; an unknown name is an :class:`InvalidParameter`."""
+    try:
+        return PROFILES[name]
+    except KeyError:
+        known = ", ".join(sorted(PROFILES))
+        raise InvalidParameter(f"unknown arm profile {name!r}; choose one of: {known}") from None
+
+
+def model_hash(urdf_path: Path = URDF_PATH) -> str:
+    """SHA-256 of the URDF's bytes, to tie learned files to the arm they were made for."""
+    return hashlib.sha256(Path(urdf_path).read_bytes()).hexdigest()
+
+
+def build_full_model(urdf_path: Path = URDF_PATH) -> pin.Model:
+    """The arm and hand with every joint (arm and fingers), base on the pedestal."""
+    model = pin.buildModelFromUrdf(str(urdf_path))
+    lift = pin.SE3(np.eye(3), np.array([0.0, 0.0, PEDESTAL_HEIGHT_M]))
+    j1 = model.getJointId(ARM_JOINTS[0])
+    model.jointPlacements[j1] = lift * model.jointPlacements[j1]
+    for frame in model.frames:
+        if frame.parentJoint == 0 and frame.name != "universe":
+            frame.placement = lift * frame.placement
+    return model
+
+
+class Robot:
+    """The 4-DOF arm with its hand locked open, in the world frame (DESIGN §3).
+
+    Args:
+        profile: name of the limit profile (``highspeed`` or ``stock``).
+        urdf_path: the arm's URDF.
+        q_fingers: the finger joint angles the hand is locked at in [rad], shape (6,).
+    """
+
+    def __init__(
+        self,
+        profile: str = DEFAULT_PROFILE,
+        urdf_path: Path = URDF_PATH,
+        q_fingers: np.ndarray | None = None,
+    ) -> None:
+        self.profile = get_profile(profile)
+        self.urdf_path = Path(urdf_path)
+        full = build_full_model(self.urdf_path)
+        q_ref = pin.neutral(full)
+        if q_fingers is not None:
+            for name, value in zip(FINGER_JOINTS, q_fingers, strict=True):
+                q_ref[full.joints[full.getJointId(name)].idx_q] = value
+        lock = [full.getJointId(name) for name in FINGER_JOINTS]
+        self.model = pin.buildReducedModel(full, lock, q_ref)
+        self.model.armature[:] = self.profile.armature
+        self.data = self.model.createData()
+        self.catch_frame = self.model.getFrameId(CATCH_FRAME)
+        self.nq = self.model.nq
+        self.q_min = self.model.lowerPositionLimit.copy()
+        self.q_max = self.model.upperPositionLimit.copy()
+        self.qd_max = np.array(self.profile.qd_max)
+        self.tau_max = np.array(self.profile.tau_max)
+        for array in (self.q_min, self.q_max, self.qd_max, self.tau_max):
+            array.flags.writeable = False
+
+    def catch_position(self, q: np.ndarray) -> np.ndarray:
+        """Catch point l(q) in the world frame in [m], shape (3,)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.catch_frame].translation.copy()
+
+    def catch_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Linear Jacobian ∂l/∂q of the catch point in the world frame [m/rad], shape (3, 4)."""
+        J = pin.computeFrameJacobian(
+            self.model, self.data, q, self.catch_frame, pin.LOCAL_WORLD_ALIGNED
+        )
+        return J[:3].copy()
+
+    def catch_jdot_qdot(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """J̇(q, q̇) q̇ of the catch point: its acceleration at q̈ = 0 in [m/s²], shape (3,)."""
+        pin.forwardKinematics(self.model, self.data, q, qd, np.zeros(self.nq))
+        acc = pin.getFrameClassicalAcceleration(
+            self.model, self.data, self.catch_frame, pin.LOCAL_WORLD_ALIGNED
+        )
+        return acc.linear.copy()
+
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """Joint torque M(q) q̈ + C(q, q̇) q̇ + g(q) (eq. 12, armature included) [N m], (4,)."""
+        return pin.rnea(self.model, self.data, q, qd, qdd).copy()
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia M(q), armature included, in [kg m²], shape (4, 4)."""
+        M = pin.crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Gravity torque g(q) in [N m], shape (4,)."""
+        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+
+    def within_joint_limits(self, q: np.ndarray) -> bool:
+        """Whether q lies inside the URDF's joint position limits."""
+        return bool(np.all(q >= self.q_min) and np.all(q <= self.q_max))
