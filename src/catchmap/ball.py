@@ -1,0 +1,365 @@
+"""The ball: its flight through air, and the throws of the paper's scenario."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from catchmap.errors import InvalidParameter, UnreachableThrow
+
+
+@dataclass(frozen=True)
+class Throw:
+    """A sampled ball flight in the world frame (DESIGN §3).
+
+    Attributes:
+        t_s: sample times in [s], shape (n,), strictly increasing.
+        p_world: ball centre in [m], shape (n, 3); a row of NaN marks a missing sample.
+        name: a label (file stem, or ``seed-index`` for generated throws).
+        p_aim: the point of the catching surface the throw was aimed at in [m], shape (3,),
+            or None for recorded throws.
+        v_release: the ball's velocity at ``t_s[0]`` in [m/s], shape (3,), when known
+            (generated throws), else None.
+    """
+
+    t_s: np.ndarray
+    p_world: np.ndarray
+    name: str = ""
+    p_aim: np.ndarray | None = field(default=None)
+    v_release: np.ndarray | None = field(default=None)
+
+    def __post_init__(self) -> None:
+        t = np.array(self.t_s, dtype=float)
+        p = np.array(self.p_world, dtype=float).reshape(-1, 3)
+        t.flags.writeable = False
+        p.flags.writeable = False
+        object.__setattr__(self, "t_s", t)
+        object.__setattr__(self, "p_world", p)
+        for name in ("p_aim", "v_release"):
+            if getattr(self, name) is not None:
+                a = np.array(getattr(self, name), dtype=float).reshape(3)
+                a.flags.writeable = False
+                object.__setattr__(self, name, a)
+
+
+@dataclass(frozen=True)
+class BallParams:
+    """The ball and the air it flies through (DESIGN §2: rubber ball of the paper).
+
+    Attributes:
+        radius: [m]. mass: [kg]. drag_coefficient: C_d [-]. air_density: [kg/m³].
+        gravity: magnitude of g in [m/s²], acting along −z.
+        lift_coefficient: Magnus lift per unit spin ratio C_L/(rω/|v|) [-]; 0 disables it.
+        spin: angular velocity of the ball in the world frame [rad/s], shape (3,).
+    """
+
+    radius: float = 0.04
+    mass: float = 0.06
+    drag_coefficient: float = 0.5
+    air_density: float = 1.2
+    gravity: float = 9.81
+    lift_coefficient: float = 0.0
+    spin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("radius", "mass", "air_density", "gravity"):
+            if not getattr(self, name) > 0:
+                raise InvalidParameter(f"ball {name} must be positive, got {getattr(self, name)}")
+        if self.drag_coefficient < 0 or self.lift_coefficient < 0:
+            raise InvalidParameter("ball drag and lift coefficients must be non-negative")
+
+    @property
+    def drag_per_speed2(self) -> float:
+        """k in a_drag = −k |v| v, [1/m]: ρ C_d A / (2 m)."""
+        area = np.pi * self.radius**2
+        return 0.5 * self.air_density * self.drag_coefficient * area / self.mass
+
+    @property
+    def magnus_per_spin(self) -> float:
+        """k_M in a_Magnus = k_M ω × v, [-]: ρ C_L A r / (2 m) for C_L ∝ r|ω|/|v|."""
+        area = np.pi * self.radius**2
+        return 0.5 * self.air_density * self.lift_coefficient * area * self.radius / self.mass
+
+
+DEFAULT_BALL = BallParams()
+
+
+def acceleration(v_world: np.ndarray, ball: BallParams = DEFAULT_BALL) -> np.ndarray:
+    """Ball acceleration in flight in [m/s²] for velocities [m/s] of shape (..., 3).
+
+    Gravity, quadratic drag −k|v|v and, if the lift coefficient is set, the Magnus term
+    k_M ω × v with the ball's (constant) spin ω.
+    """
+    v = np.asarray(v_world, dtype=float)
+    speed = np.linalg.norm(v, axis=-1, keepdims=True)
+    a = -ball.drag_per_speed2 * speed * v
+    a[..., 2] -= ball.gravity
+    if ball.lift_coefficient > 0:
+        a += ball.magnus_per_spin * np.cross(np.asarray(ball.spin, dtype=float), v)
+    return a
+
+
+def integrate_flight(
+    p0_world: np.ndarray,
+    v0_world: np.ndarray,
+    duration_s: float,
+    dt_s: float = 1e-3,
+    substeps: int = 4,
+    ball: BallParams = DEFAULT_BALL,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Integrate free flight with classical Runge-Kutta 4, batched over leading axes.
+
+    Args:
+        p0_world: initial positions in [m], shape (..., 3).
+        v0_world: initial velocities in [m/s], shape (..., 3).
+        duration_s: flight time to cover in [s].
+        dt_s: output sample period in [s].
+        substeps: RK4 steps per output sample (4 at 1 kHz: error far below 1 µm).
+
+    Returns:
+        t_s of shape (k,), positions and velocities of shape (k, ..., 3), from t = 0.
+    """
+    if not (dt_s > 0 and duration_s >= 0 and substeps >= 1):
+        raise InvalidParameter("flight integration needs dt > 0, duration >= 0, substeps >= 1")
+    p = np.array(p0_world, dtype=float)
+    v = np.array(v0_world, dtype=float)
+    n = round(duration_s / dt_s)
+    h = dt_s / substeps
+    ps = np.empty((n + 1, *p.shape))
+    vs = np.empty((n + 1, *v.shape))
+    ps[0], vs[0] = p, v
+    for k in range(1, n + 1):
+        for _ in range(substeps):
+            a1 = acceleration(v, ball)
+            v2 = v + 0.5 * h * a1
+            a2 = acceleration(v2, ball)
+            v3 = v + 0.5 * h * a2
+            a3 = acceleration(v3, ball)
+            v4 = v + h * a3
+            a4 = acceleration(v4, ball)
+            p = p + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+            v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        ps[k], vs[k] = p, v
+    return np.arange(n + 1) * dt_s, ps, vs
+
+
+def _hermite(p0, v0, p1, v1, h, u):
+    """Cubic Hermite interpolation at fraction u in [0, 1] of a step of length h [s]."""
+    u2, u3 = u * u, u * u * u
+    return (
+        (2 * u3 - 3 * u2 + 1) * p0
+        + (u3 - 2 * u2 + u) * h * v0
+        + (-2 * u3 + 3 * u2) * p1
+        + (u3 - u2) * h * v1
+    )
+
+
+def crossing_of_plane_x(
+    t_s: np.ndarray, p_world: np.ndarray, v_world: np.ndarray, x_plane: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Where flights first cross the plane x = x_plane moving toward −x.
+
+    Args:
+        t_s: shape (k,); p_world, v_world: shape (k, b, 3); x_plane: shape (b,) in [m].
+
+    Returns:
+        crossing times in [s] (NaN if never crossed), shape (b,), and points, shape (b, 3).
+    """
+    x = p_world[..., 0] - x_plane
+    below = x <= 0
+    first = np.argmax(below, axis=0)
+    crossed = below[first, np.arange(x.shape[1])] & (first > 0)
+    k1 = np.maximum(first, 1)
+    k0 = k1 - 1
+    b = np.arange(x.shape[1])
+    p0, p1 = p_world[k0, b], p_world[k1, b]
+    v0, v1 = v_world[k0, b], v_world[k1, b]
+    h = t_s[1] - t_s[0]
+    # Refine the fraction u with a few Newton steps on the cubic's x-coordinate.
+    u = x[k0, b] / (x[k0, b] - x[k1, b])
+    for _ in range(8):
+        xu = _hermite(p0[:, 0], v0[:, 0], p1[:, 0], v1[:, 0], h, u) - x_plane
+        du = 1e-7
+        dx = (_hermite(p0[:, 0], v0[:, 0], p1[:, 0], v1[:, 0], h, u + du) - x_plane - xu) / du
+        u = np.clip(u - xu / dx, 0.0, 1.0)
+    points = _hermite(p0, v0, p1, v1, h, u[:, None])
+    times = np.where(crossed, t_s[k0] + u * h, np.nan)
+    points[~crossed] = np.nan
+    return times, points
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """The paper's throws (DESIGN §2): a person throws from about 3 m at 8-10 m/s.
+
+    Release points and speeds are drawn uniformly from the ranges below; each throw is
+    aimed, with drag taken into account, at a point of the catching surface: the catch
+    point l(q) with the elbow at ``q_alpha``, J3 at 0 and J1, J2 drawn from their ranges.
+
+    Attributes:
+        release_x, release_y, release_z: ranges of the release point in [m].
+        speed: range of the release speed in [m/s].
+        aim_q1, aim_q2: ranges of J1, J2 of the aim point on the catching surface [rad].
+        q_alpha: elbow (J4) angle of the catching surface in [rad].
+        rate_hz: sample rate of the generated throw in [Hz].
+        x_end: the flight is sampled until the ball passes behind x = x_end [m]
+            or reaches the floor.
+    """
+
+    release_x: tuple[float, float] = (2.8, 3.2)
+    release_y: tuple[float, float] = (-0.3, 0.3)
+    release_z: tuple[float, float] = (1.4, 1.8)
+    speed: tuple[float, float] = (8.0, 10.0)
+    aim_q1: tuple[float, float] = (-0.4, 0.4)
+    aim_q2: tuple[float, float] = (0.1, 0.9)
+    q_alpha: float = np.pi / 2
+    rate_hz: float = 1000.0
+    x_end: float = -0.5
+
+    def __post_init__(self) -> None:
+        for name in ("release_x", "release_y", "release_z", "speed", "aim_q1", "aim_q2"):
+            lo, hi = getattr(self, name)
+            if not lo <= hi:
+                raise InvalidParameter(f"scenario range {name} must have low <= high")
+        if self.speed[0] <= 0 or self.rate_hz <= 0:
+            raise InvalidParameter("scenario speed and rate must be positive")
+
+
+DEFAULT_SCENARIO = Scenario()
+
+
+def aim_velocity(
+    p_release: np.ndarray,
+    p_aim: np.ndarray,
+    speed: np.ndarray,
+    ball: BallParams = DEFAULT_BALL,
+    tol_m: float = 1e-9,
+) -> np.ndarray:
+    """Release velocities that carry balls through aim points, drag included (low arc).
+
+    Newton's method on the direction (azimuth, elevation) at fixed speed, the residual being
+    where the flight crosses the plane x = x_aim; started from the drag-free solution.
+
+    Args:
+        p_release: release points in [m], shape (b, 3).
+        p_aim: aim points in [m], shape (b, 3), each nearer the arm (smaller x).
+        speed: release speeds in [m/s], shape (b,).
+
+    Returns:
+        release velocities in [m/s], shape (b, 3).
+
+    Raises:
+        UnreachableThrow: a ball at that speed cannot pass through its aim point.
+    """
+    p0 = np.atleast_2d(np.asarray(p_release, dtype=float))
+    pa = np.atleast_2d(np.asarray(p_aim, dtype=float))
+    v = np.broadcast_to(np.asarray(speed, dtype=float), (p0.shape[0],))
+    d = pa - p0
+    if np.any(d[:, 0] >= 0):
+        raise UnreachableThrow(
+            "each aim point must lie nearer the arm (smaller x) than its release"
+        )
+    horizontal = np.hypot(d[:, 0], d[:, 1])
+    g = ball.gravity
+    disc = v**4 - g * (g * horizontal**2 + 2 * d[:, 2] * v**2)
+    if np.any(disc < 0):
+        raise UnreachableThrow("a release speed is too low to reach its aim point")
+    theta = np.stack(
+        [np.arctan2(d[:, 1], d[:, 0]), np.arctan((v**2 - np.sqrt(disc)) / (g * horizontal))],
+        axis=1,
+    )
+    duration = 1.5 * float(np.max(horizontal / v)) + 0.1
+
+    def residual(angles: np.ndarray) -> np.ndarray:
+        az, el = angles[..., 0], angles[..., 1]
+        vel = v[..., None] * np.stack(
+            [np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1
+        )
+        b = angles.shape[:-1]
+        start = np.broadcast_to(p0, (*b, 3))
+        t, ps, vs = integrate_flight(start.reshape(-1, 3), vel.reshape(-1, 3), duration, ball=ball)
+        x_plane = np.broadcast_to(pa[:, 0], b).reshape(-1)
+        _, points = crossing_of_plane_x(t, ps, vs, x_plane)
+        target = np.broadcast_to(pa[:, 1:], (*b, 2)).reshape(-1, 2)
+        return (points[:, 1:] - target).reshape(*b, 2)
+
+    eps = 1e-6
+    for _ in range(12):
+        # Evaluate the point and its two finite-difference neighbours in one batch.
+        batch = np.stack([theta, theta + [eps, 0.0], theta + [0.0, eps]])
+        r = residual(batch)
+        if np.all(np.abs(r[0]) < tol_m):
+            break
+        jac = np.stack([(r[1] - r[0]) / eps, (r[2] - r[0]) / eps], axis=-1)
+        theta = theta - np.linalg.solve(jac, r[0][..., None])[..., 0]
+    else:
+        r0 = residual(theta[None])[0]
+        if not np.all(np.abs(r0) < 1e3 * tol_m):
+            raise UnreachableThrow("aiming a throw did not converge; check the scenario ranges")
+    az, el = theta[:, 0], theta[:, 1]
+    return v[:, None] * np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], 1)
+
+
+def catch_surface_point(robot, q1: np.ndarray, q2: np.ndarray, q_alpha: float) -> np.ndarray:
+    """Catch points l(q1, q2, 0, q_alpha) of the catching surface in [m], shape (b, 3)."""
+    return np.array(
+        [robot.catch_position(np.array([a, b, 0.0, q_alpha])) for a, b in zip(q1, q2, strict=True)]
+    )
+
+
+def generate_throws(
+    n: int,
+    seed: int = 0,
+    scenario: Scenario = DEFAULT_SCENARIO,
+    ball: BallParams = DEFAULT_BALL,
+    robot=None,
+) -> list[Throw]:
+    """Seeded throws of the paper's scenario, each sampled from release at ``rate_hz``.
+
+    Throw ``k`` of seed ``s`` depends only on (s, k): the first throws of a larger set are
+    the same throws.
+    """
+    if n < 1:
+        raise InvalidParameter(f"number of throws must be at least 1, got {n}")
+    if robot is None:
+        from catchmap.robot import Robot
+
+        robot = Robot()
+    draws = np.array([np.random.default_rng([seed, k]).random(6) for k in range(n)])
+
+    def span(rng_range, u):
+        return rng_range[0] + (rng_range[1] - rng_range[0]) * u
+
+    sc = scenario
+    p_release = np.stack(
+        [
+            span(sc.release_x, draws[:, 0]),
+            span(sc.release_y, draws[:, 1]),
+            span(sc.release_z, draws[:, 2]),
+        ],
+        axis=1,
+    )
+    speed = span(sc.speed, draws[:, 3])
+    p_aim = catch_surface_point(
+        robot, span(sc.aim_q1, draws[:, 4]), span(sc.aim_q2, draws[:, 5]), sc.q_alpha
+    )
+    v_release = aim_velocity(p_release, p_aim, speed, ball)
+    dt = 1.0 / sc.rate_hz
+    # Slower than half the release speed the ball would be long on the floor.
+    duration = float(np.max((p_release[:, 0] - sc.x_end) / (0.5 * speed)))
+    t, ps, _ = integrate_flight(p_release, v_release, duration, dt, ball=ball)
+    throws = []
+    for k in range(n):
+        gone = (ps[:, k, 0] < sc.x_end) | (ps[:, k, 2] < ball.radius)
+        end = int(np.argmax(gone)) if gone.any() else len(t)
+        throws.append(
+            Throw(
+                t[:end],
+                ps[:end, k],
+                name=f"seed{seed}-{k:04d}",
+                p_aim=p_aim[k],
+                v_release=v_release[k],
+            )
+        )
+    return throws

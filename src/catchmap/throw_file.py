@@ -1,0 +1,324 @@
+"""Throw files: CSV recordings of a ball flight, read into and written from `Throw` (DESIGN §3).
+
+A throw file is UTF-8 text::
+
+    # catchmap throw: seed0-3
+    # aim: 0.45 0.1 0.9
+    t,x,y,z
+    0.0,1.8,0.05,1.2
+    0.00333,,,
+    ...
+
+Lines starting with ``#`` before the header are comments; ``# aim: x y z`` among them
+restores `Throw.p_aim` in [m]. The header is ``t,x,y,z`` (cells compared stripped and
+case-insensitively); further columns are allowed and ignored. Each row is one sample: time
+in [s], ball centre in [m] in the world frame. A missing sample keeps its time and leaves
+x, y, z empty; a row with only some of x, y, z empty is missing too, since that is what a
+tracker losing the ball writes. Blank lines may end the file.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+
+from catchmap.ball import Throw
+from catchmap.errors import ThrowFileError
+from catchmap.files import write_atomic
+
+MIN_SAMPLES = 10
+"""Fewest valid (non-missing) samples a throw file must hold."""
+
+HEADER = ("t", "x", "y", "z")
+
+_AIM = re.compile(r"#\s*aim\s*:(.*)", re.IGNORECASE)
+_MISSING_HINT = "a missing sample is a row with its time and empty x,y,z, e.g. '0.25,,,'"
+
+
+def read_throw(path: str | os.PathLike[str]) -> Throw:
+    """Read one throw file.
+
+    Args:
+        path: the CSV file.
+
+    Returns:
+        The throw, named after the file stem: `t_s` in [s] shape (n,), `p_world` in [m]
+        shape (n, 3) with NaN rows for missing samples, `p_aim` in [m] shape (3,) from an
+        ``# aim:`` comment or None.
+
+    Raises:
+        ThrowFileError: the file cannot be read, is not UTF-8, or is malformed; the one-line
+            message names the file, the line and the fix.
+    """
+    path = Path(path)
+    lines = _read_lines(path)
+
+    p_aim: np.ndarray | None = None
+    i = 0
+    while i < len(lines) and (not lines[i].strip() or lines[i].lstrip().startswith("#")):
+        match = _AIM.match(lines[i].strip())
+        if match:
+            p_aim = _parse_aim(path, i + 1, match.group(1))
+        i += 1
+    if i == len(lines):
+        if any(line.strip() for line in lines):
+            raise _error(path, None, "has comments but no header; add the line 't,x,y,z'")
+        raise _error(
+            path, None, "is empty; a throw file is a header 't,x,y,z' then one row per sample"
+        )
+    _check_header(path, i + 1, lines[i])
+
+    t_s: list[float] = []
+    p_world: list[tuple[float, float, float]] = []
+    t_prev_text = ""
+    blank_at: int | None = None
+    for number, line in enumerate(lines[i + 1 :], start=i + 2):
+        if not line.strip():
+            blank_at = blank_at or number
+            continue
+        if blank_at is not None:
+            raise _error(path, blank_at, f"blank line between samples; remove it ({_MISSING_HINT})")
+        if line.lstrip().startswith("#"):
+            raise _error(path, number, "comments ('#') are allowed only before the header")
+        cells = [cell.strip() for cell in line.split(",")]
+        if len(cells) < len(HEADER):
+            raise _error(
+                path,
+                number,
+                f"{len(cells)} cell(s) but a row needs at least 4 (t,x,y,z); {_MISSING_HINT}",
+            )
+        if not cells[0]:
+            raise _error(
+                path,
+                number,
+                f"the time cell is empty; every row needs its time in [s] ({_MISSING_HINT})",
+            )
+        t = _parse_cell(path, number, "t", cells[0])
+        if t_s and not t > t_s[-1]:
+            raise _error(
+                path,
+                number,
+                f"time {cells[0]} is not after the previous sample's {t_prev_text}; "
+                "samples must be in strictly increasing time order",
+            )
+        xyz = [
+            _parse_cell(path, number, name, cell) if cell else math.nan
+            for name, cell in zip(HEADER[1:], cells[1:4], strict=True)
+        ]
+        if any(math.isnan(v) for v in xyz):
+            xyz = [math.nan] * 3
+        t_s.append(t)
+        p_world.append((xyz[0], xyz[1], xyz[2]))
+        t_prev_text = cells[0]
+
+    n_valid = sum(not math.isnan(p[0]) for p in p_world)
+    if n_valid < MIN_SAMPLES:
+        raise _error(
+            path,
+            None,
+            f"has {n_valid} valid sample(s) but a throw needs at least {MIN_SAMPLES}; "
+            "record a longer flight or pick another file",
+        )
+    return Throw(
+        t_s=np.array(t_s, dtype=float),
+        p_world=np.array(p_world, dtype=float).reshape(-1, 3),
+        name=path.stem,
+        p_aim=p_aim,
+    )
+
+
+def read_throws(path: str | os.PathLike[str]) -> list[Throw]:
+    """Read a throw file, or every ``*.csv`` file of a directory in order of name.
+
+    Hidden files (``.name.csv``) are skipped: they are editor or OS leftovers, such as
+    macOS's binary ``._name.csv``.
+
+    Args:
+        path: a CSV file or a directory.
+
+    Returns:
+        The throws, one per file.
+
+    Raises:
+        ThrowFileError: the path does not exist, the directory holds no CSV file, or a file
+            is refused by `read_throw`.
+    """
+    path = Path(path)
+    if path.is_dir():
+        files = sorted(
+            (p for p in path.glob("*.csv") if p.is_file() and not p.name.startswith(".")),
+            key=lambda p: p.name,
+        )
+        if not files:
+            raise _error(
+                path,
+                None,
+                "is a directory with no .csv file; put throw files there or pass one file",
+            )
+        return [read_throw(p) for p in files]
+    if not path.exists():
+        raise _error(path, None, "does not exist; pass a throw file (.csv) or a directory")
+    return [read_throw(path)]
+
+
+def write_throw(path: str | os.PathLike[str], throw: Throw, *, comment: str | None = None) -> None:
+    """Write a throw file atomically, so that a failure leaves no half-written file.
+
+    Floats are written with `repr`, which reads back bit for bit. A sample whose position
+    has any NaN is written as missing (empty x, y, z), which is how `read_throw` would read
+    it anyway. The name, the optional comment and `throw.p_aim` go in ``#`` lines above the
+    header.
+
+    Args:
+        path: the CSV file to create or replace.
+        throw: the throw; `t_s` in [s] finite and strictly increasing, `p_world` in [m]
+            finite or NaN, at least `MIN_SAMPLES` valid samples, so that the file reads back.
+        comment: free text for the header comments; each of its lines becomes a ``#`` line.
+
+    Raises:
+        ThrowFileError: the throw could not be read back (inf, unordered times, too few
+            samples, mismatched shapes) or the file cannot be written.
+    """
+    path = Path(path)
+    text = _format(path, throw, comment)
+    try:
+        write_atomic(path, text)
+    except OSError as e:
+        raise _error(
+            path,
+            None,
+            f"cannot be written ({e.strerror}); check that its folder exists and is writable",
+        ) from e
+
+
+def _format(path: Path, throw: Throw, comment: str | None) -> str:
+    """The text of the throw file, after checking that it would read back."""
+    t_s = throw.t_s
+    p_world = throw.p_world
+    if t_s.ndim != 1 or len(t_s) != len(p_world):
+        raise _error(
+            path,
+            None,
+            f"cannot be written: t_s has shape {t_s.shape} but p_world "
+            f"{p_world.shape}; give one time per sample",
+        )
+    if not np.all(np.isfinite(t_s)):
+        raise _error(
+            path, None, "cannot be written: t_s has NaN or inf; every sample needs a finite time"
+        )
+    if np.any(np.diff(t_s) <= 0.0):
+        k = int(np.argmax(np.diff(t_s) <= 0.0)) + 1
+        raise _error(
+            path,
+            None,
+            f"cannot be written: sample {k} at t = {t_s[k]!r} s is not "
+            "after the previous one; sort the samples by time",
+        )
+    if np.any(np.isinf(p_world)):
+        k = int(np.argmax(np.isinf(p_world).any(axis=1)))
+        raise _error(
+            path,
+            None,
+            f"cannot be written: p_world is infinite at sample {k}; mark a missing sample with NaN",
+        )
+    if throw.p_aim is not None and not np.all(np.isfinite(throw.p_aim)):
+        raise _error(path, None, "cannot be written: p_aim is not finite")
+    missing = np.isnan(p_world).any(axis=1)
+    n_valid = int(np.count_nonzero(~missing))
+    if n_valid < MIN_SAMPLES:
+        raise _error(
+            path,
+            None,
+            f"cannot be written: {n_valid} valid sample(s) but a throw "
+            f"file needs at least {MIN_SAMPLES}",
+        )
+
+    out: list[str] = []
+    if throw.name:
+        out.append(f"# catchmap throw: {' '.join(throw.name.splitlines())}")
+    if comment is not None:
+        out.extend(f"# {line}".rstrip() for line in comment.splitlines())
+    # Written last so that it wins over an 'aim:' line in the comment (the last one is read).
+    if throw.p_aim is not None:
+        out.append("# aim: " + " ".join(repr(float(v)) for v in throw.p_aim))
+    out.append(",".join(HEADER))
+    for t, p, gone in zip(t_s.tolist(), p_world.tolist(), missing.tolist(), strict=True):
+        out.append(f"{t!r},,," if gone else f"{t!r},{p[0]!r},{p[1]!r},{p[2]!r}")
+    return "\n".join(out) + "\n"
+
+
+def _read_lines(path: Path) -> list[str]:
+    """The lines of a UTF-8 file, a leading byte-order mark dropped."""
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError as e:
+        raise _error(path, None, "does not exist; check the path") from e
+    except IsADirectoryError as e:
+        raise _error(
+            path, None, "is a directory; pass a .csv file, or read the directory with read_throws"
+        ) from e
+    except OSError as e:
+        raise _error(path, None, f"cannot be read ({e.strerror}); check its permissions") from e
+    try:
+        # utf-8-sig because spreadsheet programs start their CSV exports with a BOM.
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = raw.count(b"\n", 0, e.start) + 1
+        raise _error(
+            path, line, f"is not UTF-8 text (byte 0x{raw[e.start]:02x}); save the file as UTF-8"
+        ) from e
+    return text.splitlines()
+
+
+def _check_header(path: Path, number: int, line: str) -> None:
+    """Refuse a header line that does not start with t,x,y,z."""
+    cells = tuple(cell.strip().lower() for cell in line.split(","))
+    if cells[: len(HEADER)] != HEADER:
+        raise _error(
+            path,
+            number,
+            f"header is {line.strip()!r} but must start with 't,x,y,z' (time [s], position "
+            "[m] in the world frame); extra columns may follow",
+        )
+
+
+def _parse_cell(path: Path, number: int, column: str, cell: str) -> float:
+    """A finite float from a non-empty cell."""
+    try:
+        value = float(cell)
+    except ValueError:
+        raise _error(path, number, f"{column} cell {cell!r} is not a number") from None
+    if not math.isfinite(value):
+        raise _error(
+            path,
+            number,
+            f"{column} cell {cell!r} is not finite; write numbers only ({_MISSING_HINT})",
+        )
+    return value
+
+
+def _parse_aim(path: Path, number: int, text: str) -> np.ndarray:
+    """The aim point in [m] from the text after ``# aim:``."""
+    cells = [c for c in re.split(r"[\s,]+", text.strip()) if c]
+    try:
+        p_aim = np.array([float(c) for c in cells], dtype=float)
+    except ValueError:
+        p_aim = np.empty(0)
+    if p_aim.shape != (3,) or not np.all(np.isfinite(p_aim)):
+        raise _error(
+            path,
+            number,
+            f"aim comment {text.strip()!r} is not three finite "
+            "numbers; write '# aim: x y z' in [m]",
+        )
+    return p_aim
+
+
+def _error(path: Path, line: int | None, what: str) -> ThrowFileError:
+    """A ThrowFileError whose one-line message starts with the file and the line."""
+    where = f"{path} line {line}" if line is not None else str(path)
+    return ThrowFileError(f"{where}: {what}")
