@@ -1,0 +1,87 @@
+"""MuJoCo simulation of the scene: arm torques in, ball flight with air drag, contacts."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from catchmap.ball import DEFAULT_BALL, BallParams, Throw
+from catchmap.robot import Q_READY
+from catchmap.scene import SceneIndex, build_model
+
+
+class Simulation:
+    """The catching scene stepped at its 1 ms time step.
+
+    MuJoCo's own fluid model is off (air density 0); the ball's drag and Magnus force of
+    :mod:`catchmap.ball` are applied as an external force at every step, so that simulation
+    and flight model are the same physics.
+
+    Args:
+        profile: the arm's limit profile (actuator ranges and armature).
+        ball: the ball and the air.
+    """
+
+    def __init__(self, profile: str = "highspeed", ball: BallParams = DEFAULT_BALL) -> None:
+        self.ball = ball
+        self.model = build_model(profile, ball)
+        self.data = mujoco.MjData(self.model)
+        self.index = SceneIndex(self.model)
+        self.dt_s = self.model.opt.timestep
+
+    def reset(self, q_arm: np.ndarray = Q_READY, throw: Throw | None = None) -> None:
+        """Arm at rest at q_arm [rad], fingers open, ball at the throw's release state."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self.index.arm_qpos] = q_arm
+        if throw is not None:
+            if throw.v_release is None:
+                raise ValueError("a throw without a release velocity cannot be simulated")
+            adr = self.index.ball_qpos
+            self.data.qpos[adr : adr + 3] = throw.p_world[0]
+            self.data.qpos[adr + 3 : adr + 7] = (1.0, 0.0, 0.0, 0.0)
+            dof = self.index.ball_dof
+            self.data.qvel[dof : dof + 3] = throw.v_release
+            self.data.qvel[dof + 3 : dof + 6] = self.ball.spin
+            self.data.time = float(throw.t_s[0])
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, tau_arm: np.ndarray, q_fingers: np.ndarray | None = None) -> None:
+        """Advance one time step with arm torques [N m] (clipped by the actuators' ranges)."""
+        self.data.ctrl[self.index.arm_act] = tau_arm
+        if q_fingers is not None:
+            self.data.ctrl[self.index.finger_act] = q_fingers
+        v = self.ball_velocity()
+        speed = np.linalg.norm(v)
+        force = -self.ball.mass * self.ball.drag_per_speed2 * speed * v
+        if self.ball.lift_coefficient > 0:
+            force += self.ball.mass * self.ball.magnus_per_spin * np.cross(self.ball.spin, v)
+        self.data.xfrc_applied[self.index.ball_body, :3] = force
+        mujoco.mj_step(self.model, self.data)
+
+    def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Arm joint angles [rad] and velocities [rad/s], shape (4,) each."""
+        return self.data.qpos[self.index.arm_qpos].copy(), self.data.qvel[self.index.arm_dof].copy()
+
+    def ball_position(self) -> np.ndarray:
+        """Ball centre in the world frame [m], shape (3,)."""
+        adr = self.index.ball_qpos
+        return self.data.qpos[adr : adr + 3].copy()
+
+    def ball_velocity(self) -> np.ndarray:
+        """Ball linear velocity in the world frame [m/s], shape (3,)."""
+        dof = self.index.ball_dof
+        return self.data.qvel[dof : dof + 3].copy()
+
+    def ball_in_contact(self) -> bool:
+        """Whether the ball touches anything (hand, arm, pedestal or floor)."""
+        ball_geom = self.model.geom("ball").id
+        contacts = self.data.contact[: self.data.ncon]
+        return any(ball_geom in (int(c.geom[0]), int(c.geom[1])) for c in contacts)
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo's warnings raised so far, by name, with their counts (empty if none)."""
+        return {
+            name: int(self.data.warning[int(value)].number)
+            for name, value in mujoco.mjtWarning.__members__.items()
+            if name != "mjNWARNING" and self.data.warning[int(value)].number > 0
+        }
