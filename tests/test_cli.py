@@ -1,0 +1,45 @@
+"""The command line, called as `main(argv)`: real work, one-line errors, exit codes."""
+
+import matplotlib.image as mpimg
+import mujoco
+import numpy as np
+import pytest
+
+from catchmap.__main__ import main
+from catchmap.throw_file import read_throws
+
+
+def test_demo_writes_a_picture_and_the_throw(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "MuJoCo warnings: none" in out
+    image = mpimg.imread(tmp_path / "demo.png")
+    assert image.shape[0] >= 240 and image.shape[1] >= 640
+    # A real rendering, not a blank frame: many distinct colours.
+    assert len(np.unique(image.reshape(-1, image.shape[-1])[:, :3], axis=0)) > 100
+    (throw,) = read_throws(tmp_path / "throw.csv")
+    assert throw.p_aim is not None and len(throw.t_s) > 100
+    assert not list(tmp_path.glob(".*tmp")), "no temporary file left behind"
+
+
+def test_throws_and_scene_commands(tmp_path):
+    assert main(["throws", "--n", "3", "--seed", "5", "--out", str(tmp_path / "t")]) == 0
+    assert [t.name for t in read_throws(tmp_path / "t")] == [f"seed5-{k:04d}" for k in range(3)]
+    xml = tmp_path / "scene.xml"
+    assert main(["scene", "--profile", "stock", "--out", str(xml)]) == 0
+    model = mujoco.MjModel.from_xml_path(str(xml))
+    assert model.actuator_ctrlrange[0, 1] == pytest.approx(62.6)
+
+
+def test_user_errors_are_one_line_and_exit_non_zero(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert main(["demo", "--out", str(blocker / "sub")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("catchmap demo: error: cannot create output folder")
+    assert "\n" not in err
+    assert main(["throws", "--n", "0", "--out", str(tmp_path / "t")]) == 1
+    assert "at least 1" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["demo", "--profile", "turbo"])
+    assert exc.value.code != 0
