@@ -363,3 +363,72 @@ def generate_throws(
             )
         )
     return throws
+
+
+@dataclass(frozen=True)
+class FlightStates:
+    """A throw's ball state on a regular grid: what ideal vision would report.
+
+    Attributes:
+        t_s: times in [s], shape (k,). p, v, a: position [m], velocity [m/s] and
+        acceleration [m/s²], shape (k, 3). fit_rms_m: for recorded throws, the RMS gap
+        between the fitted flight and the samples [m] (0 for generated throws).
+    """
+
+    t_s: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    fit_rms_m: float = 0.0
+
+
+def flight_states(
+    throw: Throw, ball: BallParams = DEFAULT_BALL, rate_hz: float = 1000.0
+) -> FlightStates:
+    """Position, velocity and acceleration of a throw's ball at ``rate_hz`` from its start.
+
+    A generated throw is integrated from its release state. A recorded one has its initial
+    state fitted to the valid samples by least squares through the flight model (so its
+    velocity and acceleration are the model's, not differentiated noise).
+
+    Raises:
+        UnreachableThrow: a recorded throw too short or too erratic to fit (RMS > 2 cm).
+    """
+    dt = 1.0 / rate_hz
+    duration = float(throw.t_s[-1] - throw.t_s[0])
+    if throw.v_release is not None:
+        p0, v0, rms = throw.p_world[0], throw.v_release, 0.0
+    else:
+        p0, v0, rms = _fit_release(throw, ball)
+    t, p, v = integrate_flight(p0, v0, duration, dt_s=dt, ball=ball)
+    return FlightStates(t + throw.t_s[0], p, v, acceleration(v, ball), rms)
+
+
+def _fit_release(throw: Throw, ball: BallParams) -> tuple[np.ndarray, np.ndarray, float]:
+    from scipy.optimize import least_squares
+
+    valid = np.all(np.isfinite(throw.p_world), axis=1)
+    t = throw.t_s[valid] - throw.t_s[0]
+    p = throw.p_world[valid]
+    if len(t) < 6 or t[-1] - t[0] < 0.05:
+        raise UnreachableThrow(f"throw {throw.name!r} has too few valid samples to fit a flight")
+    # Drag-free fit as the starting point: p = p0 + v0 t - g t^2 / 2, linear in (p0, v0).
+    design = np.column_stack([np.ones_like(t), t])
+    target = p.copy()
+    target[:, 2] += 0.5 * ball.gravity * t**2
+    coef = np.linalg.lstsq(design, target, rcond=None)[0]
+    dt = 1e-3
+    grid = np.arange(0.0, t[-1] + 2 * dt, dt)
+
+    def residual(x):
+        _, ps, _ = integrate_flight(x[:3], x[3:], grid[-1], dt_s=dt, substeps=1, ball=ball)
+        return np.concatenate([np.interp(t, grid[: len(ps)], ps[:, k]) - p[:, k] for k in range(3)])
+
+    fit = least_squares(residual, np.concatenate([coef[0], coef[1]]), method="lm")
+    rms = float(np.sqrt(np.mean(fit.fun**2)))
+    if rms > 0.02:
+        raise UnreachableThrow(
+            f"throw {throw.name!r} does not follow a ball flight (fit RMS {rms * 1e3:.0f} mm)"
+        )
+    # The fitted state is the ball's at the throw's first time stamp (t = 0 of the grid).
+    return fit.x[:3], fit.x[3:], rms

@@ -15,3 +15,11 @@ class InvalidParameter(CatchmapError, ValueError):
 
 class UnreachableThrow(CatchmapError):
     """A throw cannot be aimed at, or never reaches, the catching region."""
+
+
+class MappingError(CatchmapError):
+    """The mapping cannot be evaluated: the inverse of l_c did not converge, or bad input."""
+
+
+class MappingFileError(CatchmapError):
+    """A learned mapping file is unreadable, or was made for another arm or profile."""
