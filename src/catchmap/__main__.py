@@ -1,4 +1,4 @@
-"""The `catchmap` command line: `catchmap demo`, `catchmap throws`, `catchmap scene`."""
+"""The `catchmap` command line: demo, throws, learn, figure2, scene."""
 
 from __future__ import annotations
 
@@ -27,6 +27,22 @@ def _parser() -> argparse.ArgumentParser:
     throws.add_argument("--n", type=int, default=10, help="number of throws")
     throws.add_argument("--seed", type=int, default=0)
     throws.add_argument("--out", type=Path, required=True, help="output folder")
+
+    learn = sub.add_parser("learn", help="learn the mapping's free coefficients (eq. 11)")
+    learn.add_argument("--throws", type=Path, help="throw file or folder (default: generated)")
+    learn.add_argument("--n", type=int, default=100, help="number of generated training throws")
+    learn.add_argument("--seed", type=int, default=1, help="seed of the training throws")
+    learn.add_argument("--heldout", type=int, default=200, help="held-out throws to report on")
+    learn.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
+    learn.add_argument("--degree", type=int, default=4, help="polynomial order N")
+    learn.add_argument("--out", type=Path, default=Path("mapping.json"), help="mapping file")
+    learn.add_argument("--json", type=Path, help="write the summary as JSON here")
+
+    fig2 = sub.add_parser("figure2", help="reproduce Fig. 2: the elbow, optimized vs not")
+    fig2.add_argument("--out", type=Path, default=Path("catchmap-figures"), help="output folder")
+    fig2.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
+    fig2.add_argument("--seed", type=int, default=0, help="seed of the throw")
+    fig2.add_argument("--mapping", type=Path, help="mapping file (default: the shipped one)")
 
     scene = sub.add_parser("scene", help="write the MuJoCo scene as MJCF XML")
     scene.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
@@ -60,6 +76,68 @@ def _throws(args: argparse.Namespace) -> None:
     print(f"wrote {len(throws)} throws to {args.out}")
 
 
+def _learn(args: argparse.Namespace) -> None:
+    import json
+
+    from catchmap.files import write_atomic
+    from catchmap.learn import LearnConfig, learn_mapping
+    from catchmap.mapping_file import save_mapping
+
+    if args.n < 3 or args.heldout < 0 or args.degree < 2:
+        raise CatchmapError("--n must be >= 3, --heldout >= 0 and --degree >= 2")
+    throws = None
+    if args.throws is not None:
+        from catchmap.throw_file import read_throws
+
+        throws = read_throws(args.throws)
+    config = LearnConfig(
+        profile=args.profile,
+        n_train=args.n,
+        seed=args.seed,
+        n_heldout=args.heldout,
+        degree=args.degree,
+    )
+    learned, summary = learn_mapping(config, train_throws=throws, progress=True)
+    save_mapping(args.out, learned)
+    train, solver = summary["train"], summary["solver"]
+    print(
+        f"learned α* for profile {args.profile} from {train['n']} throws in "
+        f"{summary['seconds']:.1f} s ({solver['status']}, {solver['iterations']} iterations)"
+    )
+    print(
+        f"catch feasible (required joint speed within limits) for "
+        f"{train['catch_feasible_fraction']:.0%} of the training throws; worst needs "
+        f"{train['catch_speed_ratio_max']:.2f} of a speed limit"
+    )
+    for name in ("train", "heldout"):
+        if name in summary:
+            part = summary[name]
+            print(
+                f"{name}: {part['within_limits_fraction']:.1%} of {part['n']} throws within "
+                f"all limits (unoptimized {part['within_limits_fraction_unoptimized']:.1%}), "
+                f"cost ratio E*/E0 = {part['cost_ratio']:.3f}"
+            )
+    print(f"wrote {args.out}")
+    if args.json is not None:
+        try:
+            write_atomic(args.json, json.dumps(summary, indent=1) + "\n")
+        except OSError as exc:
+            raise CatchmapError(f"cannot write {args.json}: {exc.strerror}") from None
+        print(f"wrote {args.json}")
+
+
+def _figure2(args: argparse.Namespace) -> None:
+    from catchmap.figures import figure2
+
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CatchmapError(f"cannot create output folder {args.out}: {exc.strerror}") from None
+    print(
+        figure2(args.out, profile=args.profile, seed=args.seed, mapping_path=args.mapping).summary()
+    )
+
+
 def _scene(args: argparse.Namespace) -> None:
     from catchmap.files import write_atomic
     from catchmap.scene import build_spec
@@ -76,7 +154,13 @@ def _scene(args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (errors a user caused print one line)."""
     args = _parser().parse_args(argv)
-    handlers = {"demo": _demo, "throws": _throws, "scene": _scene}
+    handlers = {
+        "demo": _demo,
+        "throws": _throws,
+        "learn": _learn,
+        "figure2": _figure2,
+        "scene": _scene,
+    }
     try:
         handlers[args.command](args)
     except CatchmapError as exc:

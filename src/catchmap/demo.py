@@ -34,6 +34,7 @@ class DemoResult:
         sim_vs_model_m: largest gap between MuJoCo's ball and the flight model before the
             ball first touches anything [m].
         first_contact: what the ball first touched, or "" if nothing.
+        feasibility: whether the profile can velocity-match this throw at all (one line).
         warnings: MuJoCo warnings raised (must be empty).
         files: paths written.
     """
@@ -46,6 +47,7 @@ class DemoResult:
     drag_miss_m: float
     sim_vs_model_m: float
     first_contact: str
+    feasibility: str
     warnings: dict
     files: tuple[Path, ...]
 
@@ -62,6 +64,7 @@ class DemoResult:
             f"MuJoCo ball vs flight model before first contact: "
             f"{self.sim_vs_model_m * 1e3:.3f} mm at most",
             "ball first touched: " + (self.first_contact or "nothing"),
+            self.feasibility,
             "MuJoCo warnings: " + (", ".join(self.warnings) if self.warnings else "none"),
         ]
         lines += [f"wrote {p}" for p in self.files]
@@ -70,7 +73,8 @@ class DemoResult:
 
 def run_demo(out_dir: Path, profile: str = "highspeed", seed: int = 0) -> DemoResult:
     """Simulate throw 0 of ``seed`` against the waiting arm; write a picture and the throw."""
-    from catchmap.ball import BallParams, crossing_of_plane_x, integrate_flight
+    from catchmap.ball import BallParams, crossing_of_plane_x, flight_states, integrate_flight
+    from catchmap.mapping import Mapping, catch_feasibility
     from catchmap.render import render_view, save_png
     from catchmap.sim import Simulation
 
@@ -136,6 +140,7 @@ def run_demo(out_dir: Path, profile: str = "highspeed", seed: int = 0) -> DemoRe
         drag_miss_m=drag_miss,
         sim_vs_model_m=gap,
         first_contact=first_contact,
+        feasibility=catch_feasibility(Mapping(robot), flight_states(throw), throw.name).line(),
         warnings=sim.warnings(),
         files=(picture, throw_path),
     )
