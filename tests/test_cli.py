@@ -1,5 +1,7 @@
 """The command line, called as `main(argv)`: real work, one-line errors, exit codes."""
 
+import json
+
 import matplotlib.image as mpimg
 import mujoco
 import numpy as np
@@ -9,16 +11,20 @@ from catchmap.__main__ import main
 from catchmap.throw_file import read_throws
 
 
-def test_demo_writes_a_picture_and_the_throw(tmp_path, capsys):
+def test_demo_catches_and_writes_plots_frames_and_record(tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "MuJoCo warnings: none" in out
-    image = mpimg.imread(tmp_path / "demo.png")
-    assert image.shape[0] >= 240 and image.shape[1] >= 640
-    # A real rendering, not a blank frame: many distinct colours.
-    assert len(np.unique(image.reshape(-1, image.shape[-1])[:, :3], axis=0)) > 100
+    assert "CAUGHT" in out and "MuJoCo warnings: none" in out
+    for name in ("joints.png", "frames.png"):
+        image = mpimg.imread(tmp_path / name)
+        # A real picture, not a blank frame: many distinct colours.
+        assert len(np.unique(image.reshape(-1, image.shape[-1])[:, :3], axis=0)) > 100
+    frames = mpimg.imread(tmp_path / "frames.png")
+    assert frames.shape[0] >= 4 * 240 and frames.shape[1] >= 6 * 320
     (throw,) = read_throws(tmp_path / "throw.csv")
     assert throw.p_aim is not None and len(throw.t_s) > 100
+    record = json.loads((tmp_path / "record.json").read_text())
+    assert record["success"] is True
     assert not list(tmp_path.glob(".*tmp")), "no temporary file left behind"
 
 

@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from catchmap.robot import PROFILES, Robot
+from catchmap.robot import HAND_OPEN, PROFILES, Robot
 from catchmap.scene import VISION_CAMERAS, SceneIndex, build_model, build_spec
 from catchmap.sim import Simulation
 
@@ -22,6 +22,7 @@ def test_pinocchio_and_mujoco_agree(profile):
         q = rng.uniform(robot.q_min, robot.q_max)
         qd, qdd = rng.uniform(-10, 10, 4), rng.uniform(-50, 50, 4)
         mujoco.mj_resetData(model, data)
+        data.qpos[index.finger_qpos] = HAND_OPEN  # the pose Robot locks the fingers in
         data.qpos[index.arm_qpos], data.qvel[index.arm_dof] = q, qd
         data.qacc[index.arm_dof] = qdd
         mujoco.mj_inverse(model, data)

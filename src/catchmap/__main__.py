@@ -1,4 +1,4 @@
-"""The `catchmap` command line: demo, throws, learn, figure2, scene."""
+"""The `catchmap` command line: demo, eval, learn, figure2, throws, scene."""
 
 from __future__ import annotations
 
@@ -18,10 +18,19 @@ def _parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True)
 
-    demo = sub.add_parser("demo", help="simulate and render the default scene and throw")
+    demo = sub.add_parser("demo", help="catch a default throw in simulation, with plots")
     demo.add_argument("--out", type=Path, default=Path("catchmap-demo"), help="output folder")
     demo.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
     demo.add_argument("--seed", type=int, default=0, help="seed of the throw")
+
+    ev = sub.add_parser("eval", help="Monte Carlo catching over generated or recorded throws")
+    ev.add_argument("--n", type=int, default=100, help="number of generated throws")
+    ev.add_argument("--seed", type=int, default=2, help="seed of the generated throws")
+    ev.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
+    ev.add_argument("--throws", type=Path, help="throw file or folder instead of generated ones")
+    ev.add_argument("--mapping", type=Path, help="mapping file (default: the shipped one)")
+    ev.add_argument("--json", type=Path, help="write the summary and every throw's record here")
+    ev.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
 
     throws = sub.add_parser("throws", help="write seeded throws of the paper scenario as CSV")
     throws.add_argument("--n", type=int, default=10, help="number of throws")
@@ -54,6 +63,45 @@ def _demo(args: argparse.Namespace) -> None:
     from catchmap.demo import run_demo
 
     print(run_demo(args.out, profile=args.profile, seed=args.seed).summary())
+
+
+def _eval(args: argparse.Namespace) -> None:
+    import json
+    import os
+
+    from catchmap.evaluate import evaluate_many, record_dict
+    from catchmap.files import write_atomic
+
+    if args.throws is not None:
+        from catchmap.throw_file import read_throws
+
+        throws = read_throws(args.throws)
+    else:
+        if args.n < 1:
+            raise CatchmapError(f"--n must be at least 1, got {args.n}")
+        from catchmap.ball import generate_throws
+
+        throws = generate_throws(args.n, seed=args.seed)
+    if args.mapping is not None:
+        from catchmap.mapping_file import load_mapping
+        from catchmap.robot import Robot
+
+        load_mapping(args.mapping, Robot(args.profile))  # refuse a wrong file before forking
+    workers = args.workers if args.workers > 0 else (os.cpu_count() or 1)
+    records, summary = evaluate_many(throws, args.profile, args.mapping, workers, progress=True)
+    print(f"profile {args.profile}, ideal vision, {len(throws)} throws")
+    print(summary.table())
+    if args.json is not None:
+        doc = {
+            **summary.as_dict(),
+            "profile": args.profile,
+            "throws": [record_dict(r) for r in records],
+        }
+        try:
+            write_atomic(args.json, json.dumps(doc, indent=1) + "\n")
+        except OSError as exc:
+            raise CatchmapError(f"cannot write {args.json}: {exc.strerror}") from None
+        print(f"wrote {args.json}")
 
 
 def _throws(args: argparse.Namespace) -> None:
@@ -156,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     handlers = {
         "demo": _demo,
+        "eval": _eval,
         "throws": _throws,
         "learn": _learn,
         "figure2": _figure2,

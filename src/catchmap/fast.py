@@ -26,7 +26,7 @@ from catchmap.symbolic import frame_position, rnea
 
 NEWTON_STEPS = 4
 _INPUTS = ("r", "rd", "rdd", "alpha", "q_warm")
-_OUTPUTS = ("q", "qd", "qdd", "tau", "q_c", "residual")
+_OUTPUTS = ("q", "qd", "qdd", "tau", "q_c", "residual", "qd_c")
 
 
 def _solve_parts(mapping: Mapping, newton_steps: int):
@@ -77,8 +77,9 @@ def build_trace_function(mapping: Mapping, newton_steps: int = NEWTON_STEPS) -> 
 
 
 def build_function(mapping: Mapping, newton_steps: int = NEWTON_STEPS) -> ca.Function:
-    """The cycle (r, ṙ, r̈, α, q_warm) → (q_d, q̇_d, q̈_d, τ_d, q_c, residual) as a CasADi
-    function; α enters column-major, shape (K·m,); q_c and q_warm over the mapped joints."""
+    """The cycle (r, ṙ, r̈, α, q_warm) → (q_d, q̇_d, q̈_d, τ_d, q_c, residual, q̇_c) as a
+    CasADi function; α enters column-major, shape (K·m,); q_c, q̇_c and q_warm over the
+    mapped joints."""
     spec, model = mapping.spec, mapping.robot.model
     m, K, ie = spec.m, spec.n_basis, spec.elbow_slot
     (r, rd, rdd, q_warm), (q, qdF, qddF, residual), qF, v = _solve_parts(mapping, newton_steps)
@@ -105,7 +106,7 @@ def build_function(mapping: Mapping, newton_steps: int = NEWTON_STEPS) -> ca.Fun
     return ca.Function(
         "catchmap_cycle",
         [r, rd, rdd, ca.vec(alpha), q_warm],
-        [q_d, qd_d, qdd_d, tau, q, residual],
+        [q_d, qd_d, qdd_d, tau, q, residual, qdF],
         list(_INPUTS),
         list(_OUTPUTS),
     )
@@ -119,19 +120,10 @@ def cache_dir() -> Path:
     return Path(base) / "catchmap"
 
 
-def cycle_key(mapping: Mapping, newton_steps: int = NEWTON_STEPS) -> str:
-    """Cache key: the arm's URDF, its armature, the mapping's structure, CasADi's version."""
-    from catchmap.robot import model_hash
-
-    text = "|".join(
-        [
-            model_hash(mapping.robot.urdf_path),
-            repr(tuple(mapping.robot.model.armature)),
-            repr(mapping.spec),
-            str(newton_steps),
-            ca.__version__,
-        ]
-    )
+def cycle_key(function: ca.Function) -> str:
+    """Cache key: a hash of the serialized function, which holds every number of the arm
+    and the mapping's structure, and of CasADi's version."""
+    text = function.serialize() + ca.__version__
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -177,7 +169,7 @@ class FastMapping:
     def __init__(self, mapping: Mapping, use_compiler: bool = True) -> None:
         self.mapping = mapping
         function = build_function(mapping)
-        library = compile_function(function, cycle_key(mapping)) if use_compiler else None
+        library = compile_function(function, cycle_key(function)) if use_compiler else None
         self.compiled = library is not None
         if library is not None:
             function = ca.external(function.name(), str(library))
@@ -191,9 +183,9 @@ class FastMapping:
             np.zeros(3),
         ]
         self.q, self.qd, self.qdd, self.tau = (np.zeros(spec.m) for _ in range(4))
-        self.q_c = np.zeros(3)
+        self.q_c, self.qd_c = np.zeros(3), np.zeros(3)
         self._residual = np.zeros(1)
-        self._res = [self.q, self.qd, self.qdd, self.tau, self.q_c, self._residual]
+        self._res = [self.q, self.qd, self.qdd, self.tau, self.q_c, self._residual, self.qd_c]
         self._buffer, self._trigger = function.buffer()
         for k, arg in enumerate(self._args):
             self._buffer.set_arg(k, memoryview(arg))
@@ -211,7 +203,7 @@ class FastMapping:
         self._args[4][:] = q_c_mapped
 
     def cycle(self, r: np.ndarray, rd: np.ndarray, rdd: np.ndarray) -> None:
-        """One evaluation; results in ``q, qd, qdd, tau, q_c`` and ``residual``."""
+        """One evaluation; results in ``q, qd, qdd, tau, q_c, qd_c`` and ``residual``."""
         self._args[0][:] = r
         self._args[1][:] = rd
         self._args[2][:] = rdd
@@ -224,7 +216,7 @@ class FastTrace:
 
     def __init__(self, mapping: Mapping, use_compiler: bool = True) -> None:
         function = build_trace_function(mapping)
-        library = compile_function(function, cycle_key(mapping)) if use_compiler else None
+        library = compile_function(function, cycle_key(function)) if use_compiler else None
         if library is not None:
             function = ca.external(function.name(), str(library))
         self._function = function

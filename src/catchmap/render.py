@@ -69,3 +69,40 @@ def save_png(path: Path, image: np.ndarray) -> None:
     buffer = io.BytesIO()
     mpimg.imsave(buffer, image, format="png")
     write_atomic(path, buffer.getvalue())
+
+
+def render_strip(
+    model,
+    qpos_frames: list[np.ndarray],
+    cameras: tuple[str, ...],
+    width: int = 320,
+    height: int = 240,
+    columns: int = 6,
+) -> np.ndarray:
+    """Frames of recorded states in time order, ``columns`` to a row, the rows of each camera
+    below those of the one before: an RGB image."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    try:
+        renderer = mujoco.Renderer(model, height=height, width=width)
+    except Exception as exc:
+        backend = os.environ.get("MUJOCO_GL", "glfw (default)")
+        raise CatchmapError(
+            f"offscreen rendering failed with MUJOCO_GL={backend} ({exc}); set MUJOCO_GL=egl "
+            "before starting Python"
+        ) from None
+    rows = []
+    blank = np.full((height, width, 3), 255, dtype=np.uint8)
+    with renderer:
+        for camera in cameras:
+            images = []
+            for qpos in qpos_frames:
+                data.qpos[:] = qpos
+                mujoco.mj_forward(model, data)
+                renderer.update_scene(data, camera=camera)
+                images.append(renderer.render().copy())
+            images += [blank] * (-len(images) % columns)
+            for k in range(0, len(images), columns):
+                rows.append(np.concatenate(images[k : k + columns], axis=1))
+    return np.concatenate(rows, axis=0)

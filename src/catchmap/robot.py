@@ -26,6 +26,9 @@ FINGER_JOINTS = ("f1_prox", "f1_dist", "f2_prox", "f2_dist", "f3_prox", "f3_dist
 CATCH_FRAME = "catch"
 # Barrett's home pose, folded against the joint limits [rad].
 Q_HOME = np.array([0.0, -1.96, 0.0, 3.1])
+# The hand's open pose while the arm moves to a catch: each finger's proximal joint lifted
+# 1 rad, distal straight, a cup the ball enters along the palm normal [rad].
+HAND_OPEN = (1.0, 0.0) * 3
 # Waiting pose before a throw: hand raised in front of the shoulder, elbow bent [rad].
 Q_READY = np.array([0.0, 0.4, 0.0, 2.0])
 
@@ -113,12 +116,13 @@ def build_full_model(urdf_path: Path = URDF_PATH) -> pin.Model:
 
 
 class Robot:
-    """The 4-DOF arm with its hand locked open, in the world frame (DESIGN §3).
+    """The 4-DOF arm with its hand locked in a pose, in the world frame (DESIGN §3).
 
     Args:
         profile: name of the limit profile (``highspeed`` or ``stock``).
         urdf_path: the arm's URDF.
-        q_fingers: the finger joint angles the hand is locked at in [rad], shape (6,).
+        q_fingers: the finger joint angles the hand is locked at in [rad], shape (6,);
+            default the open hand, as it is while the arm moves.
     """
 
     def __init__(
@@ -131,9 +135,9 @@ class Robot:
         self.urdf_path = Path(urdf_path)
         full = build_full_model(self.urdf_path)
         q_ref = pin.neutral(full)
-        if q_fingers is not None:
-            for name, value in zip(FINGER_JOINTS, q_fingers, strict=True):
-                q_ref[full.joints[full.getJointId(name)].idx_q] = value
+        q_fingers = HAND_OPEN if q_fingers is None else q_fingers
+        for name, value in zip(FINGER_JOINTS, q_fingers, strict=True):
+            q_ref[full.joints[full.getJointId(name)].idx_q] = value
         lock = [full.getJointId(name) for name in FINGER_JOINTS]
         self.model = pin.buildReducedModel(full, lock, q_ref)
         self.model.armature[:] = self.profile.armature

@@ -24,16 +24,21 @@ from catchmap.robot import (
 )
 
 TIMESTEP_S = 0.001
+# A rubber ball bounces back with ~0.7 of its impact speed; MuJoCo's contact is a damped
+# spring, whose restitution is exp(-zeta pi / sqrt(1 - zeta^2)): zeta = 0.11 gives 0.71.
+BALL_DAMPING_RATIO = 0.11
 # Collision bits: the arm and hand collide with the ball and the floor, not with themselves
 # (the joint limits keep the links apart); the ball collides with everything.
 _ROBOT_CONTYPE, _ROBOT_CONAFFINITY = 2, 1
 _BALL_CONTYPE, _BALL_CONAFFINITY = 1, 3
 _FLOOR_CONTYPE, _FLOOR_CONAFFINITY = 1, 2
-# Finger position servos: stiff enough to close 180 deg in ~0.1 s with the fingers' inertia.
-FINGER_KP = 2.0  # [N m / rad]
-FINGER_KV = 0.02  # [N m s / rad]
-FINGER_FORCE_MAX = 2.0  # [N m]
-FINGER_ARMATURE = 1e-4  # [kg m^2], rotor inertia of the small finger motors
+# Finger position servos. The hand must hold a 0.06 kg ball while the arm brakes from
+# ~10 m/s in under 0.1 s (~15 g): some 10 N at the fingers. The lab's hand gives ~28 N at a
+# fingertip (Namiki et al. 2003); 6 N m over a 0.15 m finger is ~40 N.
+FINGER_KP = 30.0  # [N m / rad]
+FINGER_KV = 0.3  # [N m s / rad]
+FINGER_FORCE_MAX = 6.0  # [N m]
+FINGER_ARMATURE = 2e-4  # [kg m^2], rotor inertia of the small finger motors
 
 
 @dataclass(frozen=True)
@@ -53,8 +58,8 @@ VISION_CAMERAS = (
     CameraPlacement("cam_right", (1.6, -2.6, 1.6), (1.6, 0.0, 1.2), 70.0),
 )
 VIEW_CAMERAS = (
-    CameraPlacement("view_far", (1.7, -3.6, 1.9), (1.5, 0.0, 1.1), 50.0),
-    CameraPlacement("view_close", (0.9, -1.4, 1.5), (0.5, 0.0, 1.1), 50.0),
+    CameraPlacement("view_far", (1.6, -2.7, 1.6), (1.3, 0.0, 1.1), 55.0),
+    CameraPlacement("view_close", (0.75, -1.05, 1.25), (0.5, 0.0, 1.0), 55.0),
 )
 
 
@@ -89,7 +94,7 @@ def build_spec(
     # materials added below; the URDF itself has no <visual> elements to discard.
     spec.compiler.discardvisual = False
     spec.option.timestep = TIMESTEP_S
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
 
@@ -191,7 +196,7 @@ def build_spec(
         condim=4,
         friction=[1.0, 0.02, 0.002],
         # A rubber ball: stiff contact, moderately damped (bounces).
-        solref=[0.005, 0.3],
+        solref=[0.005, BALL_DAMPING_RATIO],
     )
 
     for cam in (*cameras, *VIEW_CAMERAS):

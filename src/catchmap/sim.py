@@ -6,8 +6,11 @@ import mujoco
 import numpy as np
 
 from catchmap.ball import DEFAULT_BALL, BallParams, Throw
-from catchmap.robot import Q_READY
+from catchmap.robot import HAND_OPEN, Q_READY, get_profile
 from catchmap.scene import SceneIndex, build_model
+
+# Share of the speed limit over which a joint's driving torque fades to zero [-].
+SERVO_SPEED_BAND = 0.05
 
 
 class Simulation:
@@ -16,6 +19,12 @@ class Simulation:
     MuJoCo's own fluid model is off (air density 0); the ball's drag and Magnus force of
     :mod:`catchmap.ball` are applied as an external force at every step, so that simulation
     and flight model are the same physics.
+
+    The arm's actuators obey the profile: torque within ±τ_max, and a speed limit like a
+    velocity-saturated servo's: near ω_max the torque that drives a joint faster fades to
+    zero, and beyond it the actuator brakes (back-EMF), so a joint cannot be driven, nor
+    carried by gravity or its neighbours, much past its limit. MuJoCo alone would let it spin
+    up without bound.
 
     Args:
         profile: the arm's limit profile (actuator ranges and armature).
@@ -28,11 +37,15 @@ class Simulation:
         self.data = mujoco.MjData(self.model)
         self.index = SceneIndex(self.model)
         self.dt_s = self.model.opt.timestep
+        self.qd_max = np.array(get_profile(profile).qd_max)
+        self.tau_max = np.array(get_profile(profile).tau_max)
 
     def reset(self, q_arm: np.ndarray = Q_READY, throw: Throw | None = None) -> None:
-        """Arm at rest at q_arm [rad], fingers open, ball at the throw's release state."""
+        """Arm at rest at q_arm [rad], hand open, ball at the throw's release state."""
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[self.index.arm_qpos] = q_arm
+        self.data.qpos[self.index.finger_qpos] = HAND_OPEN
+        self.data.ctrl[self.index.finger_act] = HAND_OPEN
         if throw is not None:
             if throw.v_release is None:
                 raise ValueError("a throw without a release velocity cannot be simulated")
@@ -46,8 +59,14 @@ class Simulation:
         mujoco.mj_forward(self.model, self.data)
 
     def step(self, tau_arm: np.ndarray, q_fingers: np.ndarray | None = None) -> None:
-        """Advance one time step with arm torques [N m] (clipped by the actuators' ranges)."""
-        self.data.ctrl[self.index.arm_act] = tau_arm
+        """Advance one time step with arm torques [N m] (clipped by the actuators' ranges and
+        cut where a joint is at its speed limit) and finger targets [rad]."""
+        qd = self.data.qvel[self.index.arm_dof]
+        # The torque envelope at this speed: full torque up to 95% of the limit, none at it.
+        gain = self.tau_max / (SERVO_SPEED_BAND * self.qd_max)
+        upper = np.clip(gain * (self.qd_max - qd), -self.tau_max, self.tau_max)
+        lower = np.clip(gain * (-self.qd_max - qd), -self.tau_max, self.tau_max)
+        self.data.ctrl[self.index.arm_act] = np.clip(tau_arm, lower, upper)
         if q_fingers is not None:
             self.data.ctrl[self.index.finger_act] = q_fingers
         v = self.ball_velocity()

@@ -1,0 +1,105 @@
+"""Closed-loop catching in MuJoCo: the controller, the hand, the physical catch, `eval`."""
+
+import json
+
+import numpy as np
+import pytest
+
+from catchmap.__main__ import main
+from catchmap.ball import acceleration, generate_throws
+from catchmap.control import BallState, CatchController, ControllerConfig, JointState
+from catchmap.evaluate import Log, run_throw, summarize, wilson_interval
+from catchmap.mapping_file import load_default_mapping
+from catchmap.robot import Q_READY, Robot
+
+
+@pytest.fixture(scope="module")
+def default_throw():
+    return generate_throws(1, seed=0)[0]
+
+
+@pytest.fixture(scope="module")
+def caught(default_throw):
+    log = Log()
+    return run_throw(default_throw, log=log), log
+
+
+def test_default_throw_is_caught(caught):
+    record, _ = caught
+    assert record.success, record.reason
+    assert record.pos_error_m < 5e-3
+    assert record.contact_speed_mps < 1.0, "velocity-matched: the ball meets the hand gently"
+
+
+def test_without_the_hand_or_with_the_arm_frozen_it_is_not(default_throw):
+    no_hand = run_throw(default_throw, config=ControllerConfig(hand=False))
+    assert not no_hand.success and no_hand.reason in ("bounced off", "missed")
+    frozen = run_throw(default_throw, freeze_arm=True)
+    assert not frozen.success and frozen.reason == "missed"
+
+
+def test_torques_and_joints_stay_within_limits(caught):
+    robot = Robot()
+    for record, log in [
+        caught,
+        *[(run_throw(t, log=(lg := Log())), lg) for t in generate_throws(3, seed=31)],
+    ]:
+        tau, q = np.array(log.tau), np.array(log.q)
+        assert np.all(np.abs(tau) <= robot.tau_max + 1e-9)
+        assert np.all(q >= robot.q_min) and np.all(q <= robot.q_max)
+        assert record.joint_limit_margin_rad > 0
+
+
+def test_controller_is_a_plain_object_a_loop_can_call():
+    robot = Robot()
+    controller = CatchController(robot, load_default_mapping(robot))
+    joints = JointState(Q_READY.copy(), np.zeros(4))
+    command = controller.step(0.0, None, joints)
+    assert command.phase == "wait" and command.tau.shape == (4,)
+    np.testing.assert_allclose(command.tau, robot.gravity(Q_READY), atol=1e-9)
+    lost = BallState(0.001, np.full(3, np.nan), np.full(3, np.nan), np.full(3, np.nan), False)
+    assert controller.step(0.001, lost, joints).phase == "wait"
+    throw = generate_throws(1, seed=0)[0]
+    v = throw.v_release
+    ball = BallState(0.002, throw.p_world[0], v, acceleration(v))
+    command = controller.step(0.002, ball, joints)
+    assert command.phase == "track" and controller.t0_s == 0.002
+    # Start continuity: the first desired state is the arm's own.
+    np.testing.assert_allclose(command.q_des, Q_READY, atol=1e-9)
+    np.testing.assert_allclose(command.qd_des, 0.0, atol=1e-9)
+    assert np.all(np.abs(command.tau) <= robot.tau_max)
+
+
+def test_summary_statistics():
+    assert wilson_interval(95, 100)[0] == pytest.approx(0.888, abs=1e-3)
+    assert wilson_interval(0, 10) == (0.0, pytest.approx(0.2775, abs=1e-3))
+    assert summarize([], 1.0).n == 0
+
+
+def test_eval_command_writes_the_documented_json(tmp_path, capsys):
+    out = tmp_path / "eval.json"
+    assert main(["eval", "--n", "3", "--seed", "4", "--workers", "2", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    for key in ("n", "success_rate", "success_ci95", "miss_reasons", "throws"):
+        assert key in doc
+    assert doc["n"] == 3 and len(doc["throws"]) == 3
+    for key in (
+        "success",
+        "reason",
+        "t0_s",
+        "t_catch_s",
+        "pos_error_m",
+        "rel_speed_mps",
+        "peak_tau_ratio",
+        "peak_qd_ratio",
+        "cost",
+        "tracking_error_rad",
+    ):
+        assert key in doc["throws"][0]
+    assert "success" in capsys.readouterr().out
+
+
+def test_eval_refuses_an_unreadable_throws_path(tmp_path, capsys):
+    assert main(["eval", "--throws", str(tmp_path / "missing")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "does not exist" in err and "\n" not in err
