@@ -140,6 +140,8 @@ class CatchController:
         self.phase = "wait"
         self.t0_s = None
         self.t_catch_s = None
+        self.catch_fraction = None
+        self._s_prev = None
         self.t_close_s = None
         self.t_rest_s = None
         self.failure = ""
@@ -220,8 +222,11 @@ class CatchController:
             if -s / s_dot <= self._closing_time + self.config.close_lead_s:
                 self.t_close_s = time_s
                 self._fingers_goal = np.array(self.config.fingers_closed, dtype=float)
+        s_prev, self._s_prev = self._s_prev, s
         if s >= 0.0:
             self.t_catch_s = time_s
+            # Where in the last period s crossed 0 (1 = now), for exact catch measurements.
+            self.catch_fraction = 1.0 if s_prev is None else float(-s_prev / (s - s_prev))
             self._begin_follow(q, qd)
             return None
         return self._track_command(q, qd)

@@ -31,7 +31,8 @@ class ThrowRecord:
         hand before the hand was there), ``bounced off`` (touched the hand, not kept),
         ``dropped from the hand``, ``missed`` (never touched the hand).
         t0_s, t_catch_s: motion start and catch times [s] (NaN if none).
-        pos_error_m, rel_speed_mps: hand-ball distance and relative speed at the catch.
+        pos_error_m, rel_speed_mps: hand-ball distance and relative speed at the catch,
+            interpolated to the instant s crossed 0 within the control period.
         contact_speed_mps: ball speed relative to the catch point when it first touches the
             hand (low for a velocity-matched catch, the impact speed otherwise).
         peak_tau_ratio, peak_qd_ratio: peak |τ|/τ_max and |q̇|/ω_max per joint, commanded
@@ -148,9 +149,18 @@ def run_throw(
     touched_hand = touched_other_first = False
     pos_err = rel_speed = contact_speed = nan
     t_end = throw.t_s[-1] + 1.5
+    rel_prev = rel_now = None
     while data.time < t_end:
         t = float(data.time)
         q, qd = sim.arm_state()
+        if np.isnan(pos_err):
+            rel_prev, rel_now = (
+                rel_now,
+                (
+                    data.xpos[idx.catch_body] - sim.ball_position(),
+                    _body_velocity(sim, idx.catch_body) - sim.ball_velocity(),
+                ),
+            )
         command = controller.step(t, vision(t), JointState(q, qd))
         tau = command.tau
         if freeze_arm:
@@ -171,11 +181,12 @@ def run_throw(
             tracking = max(tracking, float(np.max(np.abs(command.q_des - q))))
             cost_terms.append(np.sum((tau / robot.tau_max) ** 2 + (qd / robot.qd_max) ** 2))
         if controller.t_catch_s is not None and np.isnan(pos_err):
-            hand_p = data.xpos[idx.catch_body]
-            pos_err = float(np.linalg.norm(hand_p - sim.ball_position()))
-            rel_speed = float(
-                np.linalg.norm(_body_velocity(sim, idx.catch_body) - sim.ball_velocity())
-            )
+            # Hand minus ball at the crossing, interpolated within the control period: the
+            # controller saw s >= 0 at this cycle, from the state before this step.
+            u = controller.catch_fraction if rel_prev is not None else 1.0
+            before = rel_prev if rel_prev is not None else rel_now
+            pos_err = float(np.linalg.norm(before[0] + u * (rel_now[0] - before[0])))
+            rel_speed = float(np.linalg.norm(before[1] + u * (rel_now[1] - before[1])))
         for c in data.contact[: data.ncon]:
             g1, g2 = int(c.geom[0]), int(c.geom[1])
             if ball_geom not in (g1, g2):
@@ -237,11 +248,12 @@ def _num(x) -> float:
 
 
 def _body_velocity(sim, body: int) -> np.ndarray:
+    """World velocity of a body's origin [m/s], from MuJoCo's point Jacobian."""
     import mujoco
 
-    vel = np.zeros(6)
-    mujoco.mj_objectVelocity(sim.model, sim.data, mujoco.mjtObj.mjOBJ_BODY, body, vel, 0)
-    return vel[3:]
+    jacp = np.zeros((3, sim.model.nv))
+    mujoco.mj_jac(sim.model, sim.data, jacp, None, sim.data.xpos[body], body)
+    return jacp @ sim.data.qvel
 
 
 def _held(sim, hand_bodies, floor_geom, ball_geom) -> bool:
