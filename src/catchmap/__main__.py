@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from catchmap.errors import CatchmapError
+from catchmap.files import make_folder, write_json
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -66,11 +67,9 @@ def _demo(args: argparse.Namespace) -> None:
 
 
 def _eval(args: argparse.Namespace) -> None:
-    import json
     import os
 
     from catchmap.evaluate import evaluate_many, record_dict
-    from catchmap.files import write_atomic
 
     if args.throws is not None:
         from catchmap.throw_file import read_throws
@@ -97,10 +96,7 @@ def _eval(args: argparse.Namespace) -> None:
             "profile": args.profile,
             "throws": [record_dict(r) for r in records],
         }
-        try:
-            write_atomic(args.json, json.dumps(doc, indent=1) + "\n")
-        except OSError as exc:
-            raise CatchmapError(f"cannot write {args.json}: {exc.strerror}") from None
+        write_json(args.json, doc)
         print(f"wrote {args.json}")
 
 
@@ -110,10 +106,7 @@ def _throws(args: argparse.Namespace) -> None:
     from catchmap.ball import generate_throws
     from catchmap.throw_file import write_throw
 
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CatchmapError(f"cannot create output folder {args.out}: {exc.strerror}") from None
+    make_folder(args.out)
     throws = generate_throws(args.n, seed=args.seed)
     for throw in tqdm(throws, desc="writing throws", unit="throw"):
         write_throw(
@@ -125,9 +118,7 @@ def _throws(args: argparse.Namespace) -> None:
 
 
 def _learn(args: argparse.Namespace) -> None:
-    import json
 
-    from catchmap.files import write_atomic
     from catchmap.learn import LearnConfig, learn_mapping
     from catchmap.mapping_file import save_mapping
 
@@ -167,20 +158,14 @@ def _learn(args: argparse.Namespace) -> None:
             )
     print(f"wrote {args.out}")
     if args.json is not None:
-        try:
-            write_atomic(args.json, json.dumps(summary, indent=1) + "\n")
-        except OSError as exc:
-            raise CatchmapError(f"cannot write {args.json}: {exc.strerror}") from None
+        write_json(args.json, summary)
         print(f"wrote {args.json}")
 
 
 def _figure2(args: argparse.Namespace) -> None:
     from catchmap.figures import figure2
 
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CatchmapError(f"cannot create output folder {args.out}: {exc.strerror}") from None
+    make_folder(args.out)
     print(
         figure2(args.out, profile=args.profile, seed=args.seed, mapping_path=args.mapping).summary()
     )

@@ -6,14 +6,11 @@ a far and a close view), the throw and its record; prints a short summary.
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from catchmap.errors import CatchmapError
 
 FRAME_INTERVAL_S = 0.033  # the paper's photo sequences
 
@@ -37,7 +34,7 @@ def run_demo(out_dir: Path, profile: str = "highspeed", seed: int = 0) -> DemoRe
     """Throw 0 of ``seed`` against the catching controller; plots, frames and record."""
     from catchmap.ball import flight_states, generate_throws
     from catchmap.evaluate import Log, record_dict, run_throw
-    from catchmap.files import write_atomic
+    from catchmap.files import make_folder, write_atomic, write_json
     from catchmap.mapping import Mapping, catch_feasibility
     from catchmap.mapping_file import load_default_mapping
     from catchmap.render import render_strip, save_png
@@ -47,10 +44,7 @@ def run_demo(out_dir: Path, profile: str = "highspeed", seed: int = 0) -> DemoRe
 
     start = time.perf_counter()
     out_dir = Path(out_dir)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CatchmapError(f"cannot create output folder {out_dir}: {exc.strerror}") from None
+    make_folder(out_dir)
     robot = Robot(profile)
     learned = load_default_mapping(robot)
     throw = generate_throws(1, seed=seed, robot=robot)[0]
@@ -72,7 +66,7 @@ def run_demo(out_dir: Path, profile: str = "highspeed", seed: int = 0) -> DemoRe
     )
     throw_path, record_path = out_dir / "throw.csv", out_dir / "record.json"
     write_throw(throw_path, throw, comment=f"catchmap demo: paper scenario, seed {seed}")
-    write_atomic(record_path, json.dumps(record_dict(record), indent=1) + "\n")
+    write_json(record_path, record_dict(record))
 
     speed = float(np.linalg.norm(throw.v_release))
     r0 = throw.p_world[0]

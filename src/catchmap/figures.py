@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from catchmap.files import write_atomic
+from catchmap.files import make_folder, write_atomic
 
 
 @dataclass(frozen=True)
@@ -72,8 +72,7 @@ def figure2(
     from catchmap.mapping_file import load_default_mapping, load_mapping
     from catchmap.robot import Robot
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = make_folder(out_dir)
     robot = Robot(profile)
     learned = load_mapping(mapping_path, robot) if mapping_path else load_default_mapping(robot)
     mapping = Mapping(robot, learned.spec)

@@ -27,3 +27,27 @@ def write_atomic(path: str | os.PathLike[str], content: str | bytes) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def make_folder(path: str | os.PathLike[str]) -> Path:
+    """Create an output folder (and its parents); a failure is a one-line CatchmapError."""
+    from catchmap.errors import CatchmapError
+
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CatchmapError(f"cannot create output folder {path}: {exc.strerror}") from None
+    return path
+
+
+def write_json(path: str | os.PathLike[str], doc) -> None:
+    """Write a JSON document atomically; a failure is a one-line CatchmapError."""
+    import json
+
+    from catchmap.errors import CatchmapError
+
+    try:
+        write_atomic(path, json.dumps(doc, indent=1) + "\n")
+    except OSError as exc:
+        raise CatchmapError(f"cannot write {path}: {exc.strerror}") from None

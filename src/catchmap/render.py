@@ -12,6 +12,20 @@ from catchmap.errors import CatchmapError
 from catchmap.files import write_atomic
 
 
+def _renderer(model, width: int, height: int):
+    """MuJoCo's offscreen renderer, or a one-line error saying how to get one."""
+    import mujoco
+
+    try:
+        return mujoco.Renderer(model, height=height, width=width)
+    except Exception as exc:
+        backend = os.environ.get("MUJOCO_GL", "glfw (default)")
+        raise CatchmapError(
+            f"offscreen rendering failed with MUJOCO_GL={backend} ({exc}); set MUJOCO_GL=egl, "
+            "or MUJOCO_GL=osmesa with libosmesa6 installed, before starting Python"
+        ) from None
+
+
 def render_view(
     model,
     data,
@@ -30,15 +44,7 @@ def render_view(
     """
     import mujoco
 
-    try:
-        renderer = mujoco.Renderer(model, height=height, width=width)
-    except Exception as exc:
-        backend = os.environ.get("MUJOCO_GL", "glfw (default)")
-        raise CatchmapError(
-            f"offscreen rendering failed with MUJOCO_GL={backend} ({exc}); set MUJOCO_GL=egl, "
-            "or MUJOCO_GL=osmesa with libosmesa6 installed, before starting Python"
-        ) from None
-    with renderer:
+    with _renderer(model, width, height) as renderer:
         renderer.update_scene(data, camera=camera)
         scene = renderer.scene
 
@@ -84,17 +90,9 @@ def render_strip(
     import mujoco
 
     data = mujoco.MjData(model)
-    try:
-        renderer = mujoco.Renderer(model, height=height, width=width)
-    except Exception as exc:
-        backend = os.environ.get("MUJOCO_GL", "glfw (default)")
-        raise CatchmapError(
-            f"offscreen rendering failed with MUJOCO_GL={backend} ({exc}); set MUJOCO_GL=egl "
-            "before starting Python"
-        ) from None
     rows = []
     blank = np.full((height, width, 3), 255, dtype=np.uint8)
-    with renderer:
+    with _renderer(model, width, height) as renderer:
         for camera in cameras:
             images = []
             for qpos in qpos_frames:
