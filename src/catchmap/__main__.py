@@ -9,6 +9,8 @@ from pathlib import Path
 from catchmap.errors import CatchmapError
 from catchmap.files import make_folder, write_json
 
+VISION_MODES = ("ideal", "stereo", "rendered")
+
 
 def _parser() -> argparse.ArgumentParser:
     from catchmap.robot import DEFAULT_PROFILE, PROFILES
@@ -23,6 +25,12 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", type=Path, default=Path("catchmap-demo"), help="output folder")
     demo.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
     demo.add_argument("--seed", type=int, default=0, help="seed of the throw")
+    demo.add_argument(
+        "--vision",
+        choices=VISION_MODES,
+        default="stereo",
+        help="what the controller sees (default: stereo cameras + estimator)",
+    )
 
     ev = sub.add_parser("eval", help="Monte Carlo catching over generated or recorded throws")
     ev.add_argument("--n", type=int, default=100, help="number of generated throws")
@@ -32,6 +40,20 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--mapping", type=Path, help="mapping file (default: the shipped one)")
     ev.add_argument("--json", type=Path, help="write the summary and every throw's record here")
     ev.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
+    ev.add_argument(
+        "--vision",
+        choices=VISION_MODES,
+        default="stereo",
+        help="what the controller sees (default: stereo cameras + estimator)",
+    )
+    ev.add_argument(
+        "--pixel-noise",
+        type=float,
+        default=0.05,
+        help="pixel intensity noise, fraction of full scale",
+    )
+    ev.add_argument("--latency", type=float, default=0.002, help="vision latency [s]")
+    ev.add_argument("--frame-loss", type=float, default=0.0, help="probability of a lost frame")
 
     throws = sub.add_parser("throws", help="write seeded throws of the paper scenario as CSV")
     throws.add_argument("--n", type=int, default=10, help="number of throws")
@@ -63,7 +85,7 @@ def _parser() -> argparse.ArgumentParser:
 def _demo(args: argparse.Namespace) -> None:
     from catchmap.demo import run_demo
 
-    print(run_demo(args.out, profile=args.profile, seed=args.seed).summary())
+    print(run_demo(args.out, profile=args.profile, seed=args.seed, vision=args.vision).summary())
 
 
 def _eval(args: argparse.Namespace) -> None:
@@ -87,13 +109,28 @@ def _eval(args: argparse.Namespace) -> None:
 
         load_mapping(args.mapping, Robot(args.profile))  # refuse a wrong file before forking
     workers = args.workers if args.workers > 0 else (os.cpu_count() or 1)
-    records, summary = evaluate_many(throws, args.profile, args.mapping, workers, progress=True)
-    print(f"profile {args.profile}, ideal vision, {len(throws)} throws")
+    from catchmap.vision import VisionConfig
+
+    vision_config = VisionConfig(
+        pixel_noise=args.pixel_noise, latency_s=args.latency, frame_loss=args.frame_loss
+    )
+    records, summary = evaluate_many(
+        throws,
+        args.profile,
+        args.mapping,
+        workers,
+        progress=True,
+        vision=args.vision,
+        vision_config=vision_config,
+    )
+    print(f"profile {args.profile}, vision {args.vision}, {len(throws)} throws")
     print(summary.table())
     if args.json is not None:
         doc = {
             **summary.as_dict(),
             "profile": args.profile,
+            "vision": args.vision,
+            "vision_config": vars(vision_config) if args.vision != "ideal" else None,
             "throws": [record_dict(r) for r in records],
         }
         write_json(args.json, doc)

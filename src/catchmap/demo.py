@@ -30,8 +30,12 @@ class DemoResult:
         )
 
 
-def run_demo(out_dir: Path, profile: str = "highspeed", seed: int = 0) -> DemoResult:
-    """Throw 0 of ``seed`` against the catching controller; plots, frames and record."""
+def run_demo(
+    out_dir: Path, profile: str = "highspeed", seed: int = 0, vision: str = "stereo"
+) -> DemoResult:
+    """Throw 0 of ``seed`` against the catching controller; plots, frames and record.
+
+    ``vision``: what the controller sees (``ideal``, ``stereo`` or ``rendered``)."""
     from catchmap.ball import flight_states, generate_throws
     from catchmap.evaluate import Log, record_dict, run_throw
     from catchmap.files import make_folder, write_atomic, write_json
@@ -51,7 +55,7 @@ def run_demo(out_dir: Path, profile: str = "highspeed", seed: int = 0) -> DemoRe
     feasibility = catch_feasibility(Mapping(robot, learned.spec), flight_states(throw))
     sim = Simulation(profile)
     log = Log()
-    record = run_throw(throw, profile, learned, log=log, sim=sim)
+    record = run_throw(throw, profile, learned, log=log, sim=sim, vision=vision)
 
     t = np.array(log.t_s)
     plots = out_dir / "joints.png"
@@ -73,7 +77,7 @@ def run_demo(out_dir: Path, profile: str = "highspeed", seed: int = 0) -> DemoRe
     verdict = "CAUGHT" if record.success else f"MISSED ({record.reason})"
     lines = (
         f"throw {throw.name}: released at ({r0[0]:.2f}, {r0[1]:.2f}, {r0[2]:.2f}) m at "
-        f"{speed:.1f} m/s; arm profile {profile}",
+        f"{speed:.1f} m/s; arm profile {profile}; vision {vision}",
         feasibility.line(),
         f"{verdict}: motion start t0 = {record.t0_s * 1e3:.0f} ms, catch at "
         f"{record.t_catch_s * 1e3:.0f} ms"
@@ -84,6 +88,12 @@ def run_demo(out_dir: Path, profile: str = "highspeed", seed: int = 0) -> DemoRe
         + ", ".join(f"{v:.2f}" for v in record.peak_tau_ratio)
         + "; peak |qd|/qd_max "
         + ", ".join(f"{v:.2f}" for v in record.peak_qd_ratio),
+        (
+            f"ball estimate at the catch: {record.est_pos_error_m * 1e3:.1f} mm, "
+            f"{record.est_vel_error_mps:.3f} m/s off"
+            if vision != "ideal"
+            else "ball state: the simulation's truth"
+        ),
         f"tracking error {record.tracking_error_rad * 1e3:.1f} mrad; MuJoCo warnings: "
         + (", ".join(sim.warnings()) or "none"),
     )

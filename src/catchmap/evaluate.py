@@ -6,6 +6,7 @@ hand, not the floor) 0.5 s after the arm has braked to rest.
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -40,6 +41,8 @@ class ThrowRecord:
         cost: E of eq. 11 over t0..t_c, from the commanded torque and the measured speed.
         tracking_error_rad: largest |q_d − q| over t0..t_c.
         catch_speed_ratio: largest required |J⁻¹ṙ_o| / ω_max at the catch.
+        est_pos_error_m, est_vel_error_mps: the ball estimate's position and velocity
+            error at the catch (NaN with ideal vision).
         joint_limit_margin_rad: smallest distance to a joint limit over the run (< 0 crossed).
     """
 
@@ -57,6 +60,8 @@ class ThrowRecord:
     tracking_error_rad: float
     catch_speed_ratio: float
     joint_limit_margin_rad: float
+    est_pos_error_m: float = float("nan")
+    est_vel_error_mps: float = float("nan")
 
 
 @dataclass
@@ -92,8 +97,12 @@ def run_throw(
     ball: BallParams = DEFAULT_BALL,
     sim=None,
     controller: CatchController | None = None,
+    vision: str = "ideal",
+    vision_config=None,
+    estimator_config=None,
+    pipeline=None,
 ) -> ThrowRecord:
-    """Simulate one throw against the catching controller with ideal vision.
+    """Simulate one throw against the catching controller.
 
     Args:
         learned: the mapping (default: the shipped one for the profile).
@@ -101,6 +110,10 @@ def run_throw(
         freeze_arm: hold the arm in its ready pose (an experiment without the mapping).
         log: filled with the history when given.
         sim, controller: reuse these (Monte Carlo), else built here.
+        vision: ``ideal`` (the simulation's true ball state), ``stereo`` (cameras with
+            rasterized discs, triangulation, the estimator) or ``rendered`` (the same from
+            MuJoCo's rendered frames). vision_config, estimator_config: their settings.
+        pipeline: a :class:`catchmap.estimate.VisionPipeline` on ``sim`` to reuse.
     """
     from catchmap.mapping_file import load_default_mapping
     from catchmap.sim import Simulation
@@ -137,7 +150,16 @@ def run_throw(
 
     sim = sim or Simulation(profile, ball)
     sim.reset(Q_READY, throw)
-    vision = IdealVision(sim, ball)
+    if vision == "ideal":
+        see = IdealVision(sim, ball)
+    else:
+        if pipeline is None:
+            pipeline = make_pipeline(sim, vision, vision_config, estimator_config, ball)
+        pipeline.reset()
+        pipeline.vision.reset(seed=zlib.crc32(throw.name.encode()))
+        see = pipeline
+    est_pos_err = est_vel_err = nan
+    est_now = (nan, nan)
     model, data, idx = sim.model, sim.data, sim.index
     ball_geom = model.geom("ball").id
     hand_bodies = {model.body(b).id for b in _HAND_BODIES}
@@ -161,7 +183,13 @@ def run_throw(
                     _body_velocity(sim, idx.catch_body) - sim.ball_velocity(),
                 ),
             )
-        command = controller.step(t, vision(t), JointState(q, qd))
+        ball_state = see(t)
+        if vision != "ideal" and ball_state.valid:
+            est_now = (
+                float(np.linalg.norm(ball_state.p - sim.ball_position())),
+                float(np.linalg.norm(ball_state.v - sim.ball_velocity())),
+            )
+        command = controller.step(t, ball_state, JointState(q, qd))
         tau = command.tau
         if freeze_arm:
             tau = np.clip(
@@ -180,6 +208,8 @@ def run_throw(
         if command.phase == "track":
             tracking = max(tracking, float(np.max(np.abs(command.q_des - q))))
             cost_terms.append(np.sum((tau / robot.tau_max) ** 2 + (qd / robot.qd_max) ** 2))
+        if controller.t_catch_s is not None and np.isnan(pos_err) and vision != "ideal":
+            est_pos_err, est_vel_err = est_now
         if controller.t_catch_s is not None and np.isnan(pos_err):
             # Hand minus ball at the crossing, interpolated within the control period: the
             # controller saw s >= 0 at this cycle, from the state before this step.
@@ -240,7 +270,20 @@ def run_throw(
         tracking_error_rad=tracking,
         catch_speed_ratio=catch_ratio,
         joint_limit_margin_rad=float(margin),
+        est_pos_error_m=est_pos_err,
+        est_vel_error_mps=est_vel_err,
     )
+
+
+def make_pipeline(
+    sim, vision: str, vision_config=None, estimator_config=None, ball: BallParams = DEFAULT_BALL
+):
+    """Cameras of ``sim`` in mode ``vision`` feeding a ball estimator."""
+    from catchmap.estimate import BallEstimator, EstimatorConfig, VisionPipeline
+    from catchmap.vision import StereoVision, VisionConfig
+
+    cameras = StereoVision(sim, vision_config or VisionConfig(), mode=vision)
+    return VisionPipeline(cameras, BallEstimator(estimator_config or EstimatorConfig(), ball))
 
 
 def _num(x) -> float:
@@ -289,6 +332,8 @@ class Summary:
     pos_error_m: dict
     rel_speed_mps: dict
     contact_speed_mps: dict
+    estimate_pos_error_m: dict
+    estimate_vel_error_mps: dict
     peak_tau_ratio_max: list
     peak_qd_ratio_max: list
     seconds: float
@@ -314,6 +359,8 @@ class Summary:
             ("hand-ball error at catch", stats(self.pos_error_m, "mm", 1e3)),
             ("relative speed at catch", stats(self.rel_speed_mps, "m/s")),
             ("speed at first hand contact", stats(self.contact_speed_mps, "m/s")),
+            ("estimate error at catch", stats(self.estimate_pos_error_m, "mm", 1e3)),
+            ("estimate speed error at catch", stats(self.estimate_vel_error_mps, "m/s")),
             (
                 "peak |tau|/tau_max per joint",
                 ", ".join(f"{v:.2f}" for v in self.peak_tau_ratio_max),
@@ -357,6 +404,8 @@ def summarize(records: list[ThrowRecord], seconds: float) -> Summary:
         pos_error_m=stats(r.pos_error_m for r in records),
         rel_speed_mps=stats(r.rel_speed_mps for r in records),
         contact_speed_mps=stats(r.contact_speed_mps for r in records),
+        estimate_pos_error_m=stats(r.est_pos_error_m for r in records),
+        estimate_vel_error_mps=stats(r.est_vel_error_mps for r in records),
         peak_tau_ratio_max=np.max([r.peak_tau_ratio for r in peaks], axis=0).round(3).tolist()
         if peaks
         else [],
@@ -371,7 +420,9 @@ def summarize(records: list[ThrowRecord], seconds: float) -> Summary:
 _WORKER: dict = {}
 
 
-def _init_worker(profile: str, mapping_path) -> None:
+def _init_worker(
+    profile: str, mapping_path, vision="ideal", vision_config=None, estimator_config=None
+) -> None:
     from catchmap.mapping_file import load_default_mapping, load_mapping
     from catchmap.sim import Simulation
 
@@ -379,10 +430,22 @@ def _init_worker(profile: str, mapping_path) -> None:
     learned = load_mapping(mapping_path, robot) if mapping_path else load_default_mapping(robot)
     _WORKER["controller"] = CatchController(robot, learned)
     _WORKER["sim"] = Simulation(profile)
+    _WORKER["vision"] = vision
+    _WORKER["pipeline"] = (
+        None
+        if vision == "ideal"
+        else make_pipeline(_WORKER["sim"], vision, vision_config, estimator_config)
+    )
 
 
 def _run_one(throw: Throw) -> ThrowRecord:
-    return run_throw(throw, controller=_WORKER["controller"], sim=_WORKER["sim"])
+    return run_throw(
+        throw,
+        controller=_WORKER["controller"],
+        sim=_WORKER["sim"],
+        vision=_WORKER["vision"],
+        pipeline=_WORKER["pipeline"],
+    )
 
 
 def evaluate_many(
@@ -391,6 +454,9 @@ def evaluate_many(
     mapping_path=None,
     workers: int = 1,
     progress: bool = False,
+    vision: str = "ideal",
+    vision_config=None,
+    estimator_config=None,
 ) -> tuple[list[ThrowRecord], Summary]:
     """Run every throw (in parallel over ``workers`` processes) and summarize."""
     import time
@@ -403,7 +469,7 @@ def evaluate_many(
         bar = tqdm(total=len(throws), desc="throws", unit="throw")
     records: list[ThrowRecord] = []
     if workers <= 1:
-        _init_worker(profile, mapping_path)
+        _init_worker(profile, mapping_path, vision, vision_config, estimator_config)
         for throw in throws:
             records.append(_run_one(throw))
             if bar is not None:
@@ -413,7 +479,9 @@ def evaluate_many(
 
         context = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
         with context.Pool(
-            workers, initializer=_init_worker, initargs=(profile, mapping_path)
+            workers,
+            initializer=_init_worker,
+            initargs=(profile, mapping_path, vision, vision_config, estimator_config),
         ) as pool:
             for record in pool.imap(_run_one, throws, chunksize=4):
                 records.append(record)

@@ -1,0 +1,178 @@
+"""Ball-state estimation from triangulated measurements: a drag-aware extended Kalman filter.
+
+State (p, v) in the world frame; the prediction integrates the flight model of
+:mod:`catchmap.ball` (gravity and quadratic drag), so the reported acceleration is the
+model's at the estimated velocity. Measurements arrive late (latency): the filter keeps its
+state at the last exposure time and predicts forward to now for the controller. Outliers
+are gated on the Mahalanobis distance; lost frames are bridged by prediction; the track is
+confirmed (the motion start t0) once the velocity is known well enough.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from catchmap.ball import DEFAULT_BALL, BallParams, acceleration, integrate_flight
+from catchmap.control import BallState
+from catchmap.errors import InvalidParameter
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Filter settings.
+
+    Attributes:
+        meas_sigma_m: standard deviation of a triangulated position [m].
+        accel_sigma: process noise, unmodelled acceleration (spin, drag error) [m/s²].
+        init_speed_sigma: prior on the speed at the first measurement [m/s].
+        confirm_speed_sigma: the track is confirmed when the velocity's standard deviation
+            falls below this [m/s]. gate: Mahalanobis² bound for a measurement (3 dof).
+        lost_after_s: without a measurement for this long the track is dropped [s].
+    """
+
+    meas_sigma_m: float = 0.006
+    accel_sigma: float = 1.0
+    init_speed_sigma: float = 12.0
+    confirm_speed_sigma: float = 0.3
+    gate: float = 16.3  # chi² with 3 dof at 99.9 %
+    lost_after_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        if (
+            min(
+                self.meas_sigma_m,
+                self.accel_sigma,
+                self.init_speed_sigma,
+                self.confirm_speed_sigma,
+                self.gate,
+                self.lost_after_s,
+            )
+            <= 0
+        ):
+            raise InvalidParameter("estimator settings must all be positive")
+
+
+class BallEstimator:
+    """The extended Kalman filter of the ball's flight."""
+
+    def __init__(
+        self, config: EstimatorConfig = EstimatorConfig(), ball: BallParams = DEFAULT_BALL
+    ) -> None:
+        self.config, self.ball = config, ball
+        self.reset()
+
+    def reset(self) -> None:
+        self.x = None  # (p, v), shape (6,)
+        self.P = None
+        self.t_s = None  # time the state refers to
+        self.t_last_meas = None
+        self.confirmed = False
+        self.t_confirmed = None
+        self.rejected = 0
+        self.accepted = 0
+
+    # --- filter ----------------------------------------------------------------------------
+
+    def _predict(self, dt: float) -> None:
+        if dt <= 0:
+            return
+        _, p, v = integrate_flight(self.x[:3], self.x[3:], dt, dt_s=dt, substeps=1, ball=self.ball)
+        vel = self.x[3:]
+        speed = max(np.linalg.norm(vel), 1e-9)
+        da_dv = -self.ball.drag_per_speed2 * (speed * np.eye(3) + np.outer(vel, vel) / speed)
+        F = np.eye(6)
+        F[:3, 3:] = dt * np.eye(3)
+        F[3:, 3:] += dt * da_dv
+        q = self.config.accel_sigma**2
+        G = np.vstack([0.5 * dt**2 * np.eye(3), dt * np.eye(3)])
+        self.x = np.concatenate([p[-1], v[-1]])
+        self.P = F @ self.P @ F.T + q * G @ G.T
+
+    def update(self, t_s: float, p_meas: np.ndarray | None) -> bool:
+        """Bring the filter to exposure time ``t_s`` and fuse a measurement (None: a lost or
+        occluded frame). Returns whether a measurement was accepted."""
+        if p_meas is not None:
+            p_meas = np.asarray(p_meas, dtype=float)
+            if p_meas.shape != (3,) or not np.all(np.isfinite(p_meas)):
+                p_meas = None  # a NaN or inf from the vision is no measurement
+        if self.x is None:
+            if p_meas is None:
+                return False
+            self._start(t_s, p_meas)
+            return True
+        self._predict(t_s - self.t_s)
+        self.t_s = t_s
+        if p_meas is None:
+            self._check_lost(t_s)
+            return False
+        r = self.config.meas_sigma_m**2
+        S = self.P[:3, :3] + r * np.eye(3)
+        y = p_meas - self.x[:3]
+        if self.accepted > 3 and y @ np.linalg.solve(S, y) > self.config.gate:
+            self.rejected += 1
+            self._check_lost(t_s)
+            return False
+        K = np.linalg.solve(S, self.P[:3, :]).T
+        self.x = self.x + K @ y
+        self.P = (np.eye(6) - K[:, :3] @ np.eye(3, 6)) @ self.P
+        self.P = 0.5 * (self.P + self.P.T)
+        self.t_last_meas = t_s
+        self.accepted += 1
+        if (
+            not self.confirmed
+            and np.sqrt(np.max(np.diag(self.P)[3:])) < self.config.confirm_speed_sigma
+        ):
+            self.confirmed, self.t_confirmed = True, t_s
+        return True
+
+    def _start(self, t_s, p):
+        self.x = np.concatenate([p, np.zeros(3)])
+        self.P = np.diag([self.config.meas_sigma_m**2] * 3 + [self.config.init_speed_sigma**2] * 3)
+        self.t_s = self.t_last_meas = t_s
+        self.accepted = 1
+
+    def _check_lost(self, t_s):
+        if self.t_last_meas is not None and t_s - self.t_last_meas > self.config.lost_after_s:
+            self.reset()
+
+    # --- output ----------------------------------------------------------------------------
+
+    def state_at(self, time_s: float) -> BallState:
+        """The ball's state predicted to ``time_s`` (latency compensated); invalid until the
+        track is confirmed."""
+        if self.x is None or not self.confirmed:
+            nan = np.full(3, np.nan)
+            return BallState(time_s, nan, nan, nan, False)
+        dt = time_s - self.t_s
+        if dt > 0:
+            _, p, v = integrate_flight(
+                self.x[:3], self.x[3:], dt, dt_s=dt, substeps=2, ball=self.ball
+            )
+            p, v = p[-1], v[-1]
+        else:
+            p, v = self.x[:3], self.x[3:]
+        return BallState(time_s, p.copy(), v.copy(), acceleration(v, self.ball))
+
+    @property
+    def covariance(self) -> np.ndarray | None:
+        """The state covariance (p, v) at the filter's time, shape (6, 6)."""
+        return None if self.P is None else self.P.copy()
+
+
+class VisionPipeline:
+    """Cameras and estimator behind the controller's ball-state interface: call it once per
+    control cycle with the current time."""
+
+    def __init__(self, vision, estimator: BallEstimator) -> None:
+        self.vision, self.estimator = vision, estimator
+
+    def reset(self) -> None:
+        self.vision.reset()
+        self.estimator.reset()
+
+    def __call__(self, time_s: float) -> BallState:
+        for m in self.vision.update(time_s):
+            self.estimator.update(m.t_s, m.p)
+        return self.estimator.state_at(time_s)
