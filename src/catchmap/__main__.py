@@ -1,4 +1,4 @@
-"""The `catchmap` command line: demo, eval, learn, figure2, throws, scene."""
+"""The `catchmap` command line: demo, eval, learn, figure2, mocap, throws, scene."""
 
 from __future__ import annotations
 
@@ -54,6 +54,18 @@ def _parser() -> argparse.ArgumentParser:
     )
     ev.add_argument("--latency", type=float, default=0.002, help="vision latency [s]")
     ev.add_argument("--frame-loss", type=float, default=0.0, help="probability of a lost frame")
+
+    mocap = sub.add_parser("mocap", help="real recorded throws: flights from Qualisys TSV files")
+    mocap.add_argument("paths", type=Path, nargs="+", help="Qualisys .tsv files")
+    mocap.add_argument("--out", type=Path, required=True, help="output folder")
+    mocap.add_argument(
+        "--target",
+        type=float,
+        nargs=3,
+        default=(0.6, 0.0, 1.1),
+        metavar=("X", "Y", "Z"),
+        help="world point the placed flights pass 0.15 s before their end [m]",
+    )
 
     throws = sub.add_parser("throws", help="write seeded throws of the paper scenario as CSV")
     throws.add_argument("--n", type=int, default=10, help="number of throws")
@@ -135,6 +147,42 @@ def _eval(args: argparse.Namespace) -> None:
         }
         write_json(args.json, doc)
         print(f"wrote {args.json}")
+
+
+def _mocap(args: argparse.Namespace) -> None:
+    import numpy as np
+
+    from catchmap.mocap import flights_in, place_toward, prediction_errors
+    from catchmap.throw_file import write_throw
+
+    raw, placed = make_folder(args.out / "raw"), make_folder(args.out / "placed")
+    flights = []
+    for path in args.paths:
+        found = flights_in(path)
+        print(f"{path}: {len(found)} flights")
+        flights += found
+    if not flights:
+        raise CatchmapError("no ball flight found in the recordings; check the files")
+    for flight in flights:
+        write_throw(
+            raw / f"{flight.name}.csv",
+            flight,
+            comment="motion capture, capture frame [m]; Project-DeepBlue-Juggling/Jugglebot",
+        )
+        placement = place_toward(flight, np.array(args.target))
+        moved = placement.apply(flight)
+        write_throw(
+            placed / f"{moved.name}.csv",
+            moved,
+            comment=f"placed in the world frame: {placement.describe()}",
+        )
+    errors = prediction_errors(flights)
+    print(
+        f"estimator prediction 100 ms ahead on the real samples: median "
+        f"{np.median(errors) * 1e3:.1f} mm, 95th pct {np.percentile(errors, 95) * 1e3:.1f} mm "
+        f"({len(errors)} predictions)"
+    )
+    print(f"wrote {len(flights)} flights to {raw} and, placed toward the arm, to {placed}")
 
 
 def _throws(args: argparse.Namespace) -> None:
@@ -228,6 +276,7 @@ def main(argv: list[str] | None = None) -> int:
         "demo": _demo,
         "eval": _eval,
         "throws": _throws,
+        "mocap": _mocap,
         "learn": _learn,
         "figure2": _figure2,
         "scene": _scene,
