@@ -142,3 +142,20 @@ def test_a_ball_out_of_the_image_gives_no_centroid(sim):
     assert vision.update(0.0) == []  # delivered only after the latency
     (measurement,) = vision.update(0.002)
     assert measurement.p is None
+
+
+def test_the_arm_occludes_the_ball(sim):
+    import mujoco
+
+    vision = StereoVision(sim, VisionConfig(pixel_noise=0.0))
+    sim.reset()
+    mujoco.mj_forward(sim.model, sim.data)
+    cam = vision.cameras[0]
+    palm = sim.data.geom_xpos[sim.model.body("palm").geomadr[0]].copy()
+    away = (palm - cam.c) / np.linalg.norm(palm - cam.c)
+    sim.data.qpos[sim.index.ball_qpos : sim.index.ball_qpos + 3] = palm + 0.25 * away
+    mujoco.mj_forward(sim.model, sim.data)
+    assert vision.centroid(0) is None, "hidden behind the palm from camera 0"
+    sim.data.qpos[sim.index.ball_qpos : sim.index.ball_qpos + 3] = palm - 0.5 * away
+    mujoco.mj_forward(sim.model, sim.data)
+    assert vision.centroid(0) is not None, "in front of the palm it is seen"
