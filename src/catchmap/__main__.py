@@ -241,6 +241,8 @@ def _learn(args: argparse.Namespace) -> None:
                 f"all limits (unoptimized {part['within_limits_fraction_unoptimized']:.1%}), "
                 f"cost ratio E*/E0 = {part['cost_ratio']:.3f}"
             )
+    for line in train["excluded"]:
+        print(f"not learned from (reported only): {line}")
     print(f"wrote {args.out}")
     if args.json is not None:
         write_json(args.json, summary)

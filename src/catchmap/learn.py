@@ -322,6 +322,8 @@ class LearnConfig:
         profile: arm profile. n_train, seed: training throws (generated, unless given).
         n_heldout, heldout_seed: held-out throws, another seed, for the report.
         degree: polynomial order N. stride, margin, max_iter: see :func:`learn`.
+        exclude_ratio: a training throw whose unoptimized motion (α* = 0 with its start
+            correction) needs more than this multiple of a limit is reported, not learned.
     """
 
     profile: str = "highspeed"
@@ -333,6 +335,7 @@ class LearnConfig:
     stride: int = 4
     margin: float = 0.95
     max_iter: int = 150
+    exclude_ratio: float = 3.0
 
 
 def _trace_all(mapping, throws, fast, desc, progress):
@@ -406,9 +409,24 @@ def learn_mapping(config: LearnConfig = LearnConfig(), train_throws=None, progre
         )
     mapping = Mapping(robot, fit_scaling(mapping.spec, traces))
     datas = [prepare(mapping, t) for t in traces]
+
+    # A throw whose start correction alone asks several times a limit (a ball first seen
+    # close to the catching surface) would take the one slack for itself and leave the
+    # others unoptimized: such throws are reported, not learned from.
+    def demand(d: ThrowData) -> float:
+        report = evaluate_throw(robot, d, mapping.zero_alpha())
+        return float(max(np.max(report.peak_tau), np.max(report.peak_qd)))
+
+    hopeless = [d for d in datas if demand(d) > config.exclude_ratio]
+    learned_from = [d for d in datas if not any(d is h for h in hopeless)]
+    if len(learned_from) < 3:
+        raise CatchmapError(
+            f"only {len(learned_from)} training throws can be brought near the limits; give "
+            "throws first seen farther from the arm"
+        )
     result = learn(
         mapping,
-        datas,
+        learned_from,
         stride=config.stride,
         margin=config.margin,
         max_iter=config.max_iter,
@@ -424,7 +442,15 @@ def learn_mapping(config: LearnConfig = LearnConfig(), train_throws=None, progre
             "seconds": round(result.seconds, 3),
             "slack": result.slack,
         },
-        "train": {**_summarize(robot, datas, result.alpha), "skipped": skipped},
+        "train": {
+            **_summarize(robot, datas, result.alpha),
+            "skipped": skipped,
+            "excluded": [
+                f"{d.trace.name}: its start correction alone needs more than "
+                f"{config.exclude_ratio:g}x a limit"
+                for d in hopeless
+            ],
+        },
     }
     if config.n_heldout > 0:
         held = generate_throws(config.n_heldout, seed=config.heldout_seed, robot=robot)
