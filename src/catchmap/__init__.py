@@ -1,8 +1,11 @@
 """catchmap: robotic catching by a direct mapping from visual information to motor commands.
 
-The pipeline, in module order: ``robot`` (arm model, limits, dynamics), ``ball`` (flight and
-throws), ``throw_file`` (CSV recordings), ``scene`` (MuJoCo scene), ``sim`` (simulation),
-``render`` (pictures), ``demo``.
+How a ball becomes a joint torque, module by module: ``robot`` (arm model, limits,
+dynamics), ``ball`` (flight, throws), ``throw_file`` and ``mocap`` (recorded throws),
+``scene`` and ``sim`` (MuJoCo), ``vision`` (cameras, centroids, triangulation), ``estimate``
+(ball state), ``mapping`` (q_d = f(r_o)), ``fast`` (its generated-C cycle), ``learn`` and
+``mapping_file`` (α* of eq. 11), ``control`` (the 1 kHz controller), ``evaluate`` (catching
+in simulation), ``render``, ``figures``, ``demo`` and the CLI in ``__main__``.
 """
 
 import os
