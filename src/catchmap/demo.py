@@ -75,6 +75,8 @@ def run_demo(
     speed = float(np.linalg.norm(throw.v_release))
     r0 = throw.p_world[0]
     verdict = "CAUGHT" if record.success else f"MISSED ({record.reason})"
+    if record.success and not feasibility.feasible:
+        verdict = "CAUGHT BY IMPACT (this profile cannot velocity-match the throw)"
     lines = (
         f"throw {throw.name}: released at ({r0[0]:.2f}, {r0[1]:.2f}, {r0[2]:.2f}) m at "
         f"{speed:.1f} m/s; arm profile {profile}; vision {vision}",
