@@ -103,3 +103,17 @@ def test_eval_refuses_an_unreadable_throws_path(tmp_path, capsys):
     assert main(["eval", "--throws", str(tmp_path / "missing")]) == 1
     err = capsys.readouterr().err.strip()
     assert "does not exist" in err and "\n" not in err
+
+
+def test_a_recorded_throw_with_missing_samples_is_caught(default_throw, tmp_path):
+    from catchmap.ball import Throw
+    from catchmap.throw_file import read_throw, write_throw
+
+    p = default_throw.p_world.copy()
+    p[:5] = np.nan  # tracking starts late
+    p[100:120] = np.nan  # and drops out
+    write_throw(tmp_path / "recorded.csv", Throw(default_throw.t_s, p, "recorded"))
+    recorded = read_throw(tmp_path / "recorded.csv")
+    assert recorded.v_release is None
+    record = run_throw(recorded, vision="ideal")
+    assert record.success, record.reason

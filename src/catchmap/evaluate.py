@@ -125,28 +125,18 @@ def run_throw(
     controller.reset()
     nan = float("nan")
     if throw.v_release is None:
-        states = flight_states(throw, ball)
-        throw = Throw(throw.t_s, throw.p_world, throw.name, throw.p_aim, states.v[0])
+        # A recorded throw flies in the simulation as the flight fitted to its samples (its
+        # first sample may be missing, and the samples carry noise).
+        try:
+            states = flight_states(throw, ball)
+        except UnreachableThrow:
+            return _unreachable(throw.name)
+        throw = Throw(states.t_s, states.p, throw.name, throw.p_aim, states.v[0])
     try:
         feas = catch_feasibility(controller.mapping, flight_states(throw, ball), throw.name)
         catch_ratio = float(np.max(feas.ratio))
     except (UnreachableThrow, MappingError):
-        return ThrowRecord(
-            throw.name,
-            False,
-            "unreachable",
-            nan,
-            nan,
-            nan,
-            nan,
-            nan,
-            [nan] * 4,
-            [nan] * 4,
-            nan,
-            nan,
-            nan,
-            nan,
-        )
+        return _unreachable(throw.name)
 
     sim = sim or Simulation(profile, ball)
     sim.reset(Q_READY, throw)
@@ -272,6 +262,26 @@ def run_throw(
         joint_limit_margin_rad=float(margin),
         est_pos_error_m=est_pos_err,
         est_vel_error_mps=est_vel_err,
+    )
+
+
+def _unreachable(name: str) -> ThrowRecord:
+    nan = float("nan")
+    return ThrowRecord(
+        name,
+        False,
+        "unreachable",
+        nan,
+        nan,
+        nan,
+        nan,
+        nan,
+        [nan] * 4,
+        [nan] * 4,
+        nan,
+        nan,
+        nan,
+        nan,
     )
 
 
