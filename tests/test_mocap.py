@@ -47,7 +47,11 @@ def test_placement_is_rigid_and_brings_the_flight_to_the_arm():
     moved = placement.apply(flight)
     gaps = np.linalg.norm(np.diff(moved.p_world, axis=0), axis=1)
     np.testing.assert_allclose(gaps, np.linalg.norm(np.diff(flight.p_world, axis=0), axis=1))
-    assert np.min(np.linalg.norm(moved.p_world - target, axis=1)) < 1e-9
+    # It passes the target, or straight above it when raised to start off the floor.
+    k = int(np.argmin(np.linalg.norm(moved.p_world[:, :2] - target[:2], axis=1)))
+    np.testing.assert_allclose(moved.p_world[k, :2], target[:2], atol=1e-9)
+    assert moved.p_world[k, 2] >= target[2] - 1e-9
+    assert np.min(moved.p_world[:, 2]) >= 0.3 - 1e-9
     assert moved.p_world[-1, 0] < moved.p_world[0, 0], "it now flies toward the arm (-x)"
     trace = trace_throw(Mapping(Robot()), flight_states(moved))
     assert trace.monotonic

@@ -181,9 +181,12 @@ class Placement:
         return f"rotate {yaw:.1f} deg about z, then translate ({shift}) m"
 
 
-def place_toward(throw: Throw, target_world: np.ndarray, lead_s: float = 0.15) -> Placement:
+def place_toward(throw: Throw, target_world: np.ndarray, lead_s: float = 0.15,
+                 min_height_m: float = 0.3) -> Placement:
     """The yaw-and-shift that turns a flight toward the arm (its horizontal motion along −x)
-    and moves it so that, ``lead_s`` before its last sample, it passes ``target_world``."""
+    and moves it so that, ``lead_s`` before its last sample, it passes ``target_world``; a
+    flight that would then start below ``min_height_m`` (a steep throw) is raised until it
+    does not, and passes above the target instead."""
     valid = np.all(np.isfinite(throw.p_world), axis=1)
     p, t = throw.p_world[valid], throw.t_s[valid]
     heading = p[-1, :2] - p[0, :2]
@@ -191,7 +194,9 @@ def place_toward(throw: Throw, target_world: np.ndarray, lead_s: float = 0.15) -
     c, s = np.cos(yaw), np.sin(yaw)
     R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     k = int(np.argmin(np.abs(t - (t[-1] - lead_s))))
-    return Placement(R, np.asarray(target_world, dtype=float) - R @ p[k])
+    shift = np.asarray(target_world, dtype=float) - R @ p[k]
+    shift[2] += max(0.0, min_height_m - float(np.min(p[:, 2] + shift[2])))
+    return Placement(R, shift)
 
 
 def prediction_errors(flights: list[Throw], horizon_s: float = 0.1, config=None) -> np.ndarray:
