@@ -181,8 +181,9 @@ class Placement:
         return f"rotate {yaw:.1f} deg about z, then translate ({shift}) m"
 
 
-def place_toward(throw: Throw, target_world: np.ndarray, lead_s: float = 0.15,
-                 min_height_m: float = 0.3) -> Placement:
+def place_toward(
+    throw: Throw, target_world: np.ndarray, lead_s: float = 0.15, min_height_m: float = 0.3
+) -> Placement:
     """The yaw-and-shift that turns a flight toward the arm (its horizontal motion along −x)
     and moves it so that, ``lead_s`` before its last sample, it passes ``target_world``; a
     flight that would then start below ``min_height_m`` (a steep throw) is raised until it
