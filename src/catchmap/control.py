@@ -21,7 +21,7 @@ import numpy as np
 from catchmap.errors import CatchmapError, MappingError
 from catchmap.mapping import Mapping
 from catchmap.mapping_file import LearnedMapping
-from catchmap.robot import FINGER_JOINTS, HAND_OPEN, Q_READY, Robot
+from catchmap.robot import HAND_OPEN, Q_READY, Robot
 
 
 @dataclass(frozen=True)
@@ -350,7 +350,6 @@ class CatchController:
 
 
 __all__ = [
-    "FINGER_JOINTS",
     "BallState",
     "CatchController",
     "Command",

@@ -1,4 +1,4 @@
-"""Offline learning of the mapping's free coefficients α* (eq. 11), with IPOPT.
+"""Offline learning of the mapping's free coefficients α* (eq. 11), with SLSQP.
 
 Every sample throw is evaluated with its own start correction (eq. 10), so α* is optimal
 for what runs. Because q_c and its derivatives do not depend on α, each throw is traced

@@ -228,11 +228,6 @@ class MappingState:
     phi_dd: np.ndarray
     residual: float
 
-    @property
-    def s(self) -> float:
-        """Not stored: use :meth:`Mapping.s`."""
-        raise AttributeError
-
 
 class Mapping:
     """The mapping f of one arm: solve, derivatives, the free term and eq. 12's torque.
