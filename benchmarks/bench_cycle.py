@@ -9,11 +9,12 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from catchmap.ball import flight_states, generate_throws
-from catchmap.fast import FastMapping
-from catchmap.mapping import Mapping
-from catchmap.mapping_file import load_default_mapping
-from catchmap.robot import Robot
+from catchmap.arm.robot import Robot
+from catchmap.ball.flight import flight_states
+from catchmap.ball.scenarios import generate_throws
+from catchmap.mapping.fast import FastMapping
+from catchmap.mapping.learned import load_default_mapping
+from catchmap.mapping.mapping import Mapping
 
 
 def per_call(fn, n):
@@ -33,7 +34,7 @@ def main() -> None:
     states = flight_states(generate_throws(1, seed=0)[0])
     k = 150
     r, rd, rdd = states.p[k], states.v[k], states.a[k]
-    first = mapping.evaluate(learned.alpha, r, rd, rdd)
+    first = mapping.motion(learned.alpha, r, rd, rdd)
     q_warm = first.q_c[list(mapping.spec.mapped)]
     fast = FastMapping(mapping)
     fast.start(learned.alpha, q_warm)
@@ -41,7 +42,7 @@ def main() -> None:
     q, v, a = first.q, first.qd, first.qdd
     t_rnea = per_call(lambda: pin.rnea(robot.model, robot.data, q, v, a), 20000)
     t_fast = per_call(lambda: fast.cycle(r, rd, rdd), 20000)
-    t_ref = per_call(lambda: mapping.evaluate(learned.alpha, r, rd, rdd, q_warm), 500)
+    t_ref = per_call(lambda: mapping.motion(learned.alpha, r, rd, rdd, q_warm), 500)
     print(f"compiled: {fast.compiled}")
     print(f"pinocchio.rnea (reference):  {t_rnea * 1e6:8.2f} us")
     print(f"fast cycle (generated C):    {t_fast * 1e6:8.2f} us  = {t_fast / t_rnea:5.2f} x rnea")

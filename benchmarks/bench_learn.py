@@ -9,8 +9,8 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from catchmap.learn import LearnConfig, learn_mapping
-from catchmap.robot import Robot
+from catchmap.arm.robot import Robot
+from catchmap.learning.learn import LearnConfig, learn_mapping
 
 
 def reference_seconds() -> float:

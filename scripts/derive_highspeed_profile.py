@@ -7,8 +7,9 @@ seeded throws of the paper scenario. Run: python scripts/derive_highspeed_profil
 
 import numpy as np
 
-from catchmap.ball import DEFAULT_SCENARIO, crossing_of_plane_x, generate_throws, integrate_flight
-from catchmap.robot import Robot
+from catchmap.arm.robot import Robot
+from catchmap.ball.flight import crossing_of_plane_x, integrate_flight
+from catchmap.ball.scenarios import DEFAULT_SCENARIO, generate_throws
 
 MAPPED = [0, 1, 3]  # J1, J2, J4; J3 is held at 0 in the default mapping
 

@@ -5,9 +5,9 @@ Run: python scripts/vision_sweep.py [--n N] [--workers W]
 
 import argparse
 
-from catchmap.ball import generate_throws
-from catchmap.evaluate import evaluate_many
-from catchmap.vision import VisionConfig
+from catchmap.ball.scenarios import generate_throws
+from catchmap.evaluation.campaign import evaluate_many
+from catchmap.perception.stereo import VisionConfig
 
 
 def main() -> None:

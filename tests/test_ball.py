@@ -4,16 +4,14 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from catchmap.ball import (
+from catchmap.ball.flight import (
     DEFAULT_BALL,
-    DEFAULT_SCENARIO,
     BallParams,
     acceleration,
-    aim_velocity,
     crossing_of_plane_x,
-    generate_throws,
     integrate_flight,
 )
+from catchmap.ball.scenarios import DEFAULT_SCENARIO, aim_velocity, generate_throws
 from catchmap.errors import InvalidParameter, UnreachableThrow
 
 P0 = np.array([3.0, 0.1, 1.6])

@@ -6,11 +6,16 @@ import numpy as np
 import pytest
 
 from catchmap.__main__ import main
-from catchmap.ball import acceleration, generate_throws
-from catchmap.control import BallState, CatchController, ControllerConfig, JointState
-from catchmap.evaluate import Log, run_throw, summarize, wilson_interval
-from catchmap.mapping_file import load_default_mapping
-from catchmap.robot import Q_READY, Robot
+from catchmap.arm.robot import Q_READY, Robot
+from catchmap.ball.flight import acceleration
+from catchmap.ball.scenarios import generate_throws
+from catchmap.control.direct import CatchController, ControllerConfig
+from catchmap.control.hold_pose import HoldPose
+from catchmap.control.types import BallState, JointState
+from catchmap.evaluation.episode import run_throw
+from catchmap.evaluation.record import Log
+from catchmap.evaluation.stats import summarize, wilson_interval
+from catchmap.mapping.learned import load_default_mapping
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +39,7 @@ def test_default_throw_is_caught(caught):
 def test_without_the_hand_or_with_the_arm_frozen_it_is_not(default_throw):
     no_hand = run_throw(default_throw, config=ControllerConfig(hand=False))
     assert not no_hand.success and no_hand.reason in ("bounced off", "missed")
-    frozen = run_throw(default_throw, freeze_arm=True)
+    frozen = run_throw(default_throw, controller=HoldPose(Robot()))
     assert not frozen.success and frozen.reason == "missed"
 
 
@@ -106,8 +111,8 @@ def test_eval_refuses_an_unreadable_throws_path(tmp_path, capsys):
 
 
 def test_a_recorded_throw_with_missing_samples_is_caught(default_throw, tmp_path):
-    from catchmap.ball import Throw
-    from catchmap.throw_file import read_throw, write_throw
+    from catchmap.ball.throw import Throw
+    from catchmap.ball.throw_file import read_throw, write_throw
 
     p = default_throw.p_world.copy()
     p[:5] = np.nan  # tracking starts late

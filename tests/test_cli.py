@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from catchmap.__main__ import main
-from catchmap.throw_file import read_throws
+from catchmap.ball.throw_file import read_throws
 
 
 def test_demo_catches_and_writes_plots_frames_and_record(tmp_path, capsys):

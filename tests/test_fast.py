@@ -4,11 +4,15 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from catchmap.ball import flight_states, generate_throws
-from catchmap.fast import FastMapping, FastTrace, cache_dir
-from catchmap.mapping import Mapping, MappingSpec, trace_throw
-from catchmap.robot import Robot
-from catchmap.symbolic import frame_position, rnea
+from catchmap.arm.robot import Robot
+from catchmap.arm.symbolic import frame_position, rnea
+from catchmap.ball.flight import flight_states
+from catchmap.ball.scenarios import generate_throws
+from catchmap.mapping.codegen import cache_dir
+from catchmap.mapping.fast import FastMapping, FastTrace
+from catchmap.mapping.mapping import Mapping
+from catchmap.mapping.spec import MappingSpec
+from catchmap.mapping.trace import trace_throw
 
 
 @pytest.fixture(scope="module")
@@ -37,11 +41,11 @@ def test_fast_path_equals_reference_along_a_throw(mapping, use_compiler):
     throw = generate_throws(1, seed=8)[0]
     states = flight_states(throw)
     alpha = np.random.default_rng(1).normal(0.0, 0.5, (mapping.spec.n_basis, 4))
-    first = mapping.evaluate(alpha, states.p[0], states.v[0], states.a[0])
+    first = mapping.motion(alpha, states.p[0], states.v[0], states.a[0])
     fast.start(alpha, first.q_c[[0, 1, 3]])
     q_warm = None
     for k in range(0, 280, 7):
-        ref = mapping.evaluate(alpha, states.p[k], states.v[k], states.a[k], q_warm)
+        ref = mapping.motion(alpha, states.p[k], states.v[k], states.a[k], q_warm)
         q_warm = ref.q_c[[0, 1, 3]]
         fast.start(alpha, q_warm)  # the same warm start as the reference's solution
         fast.cycle(states.p[k], states.v[k], states.a[k])
@@ -60,12 +64,12 @@ def test_fast_path_tracks_a_throw_from_its_own_warm_start(mapping):
     throw = generate_throws(1, seed=9)[0]
     states = flight_states(throw)
     alpha = mapping.zero_alpha()
-    first = mapping.evaluate(alpha, states.p[0], states.v[0], states.a[0])
+    first = mapping.motion(alpha, states.p[0], states.v[0], states.a[0])
     fast.start(alpha, first.q_c[[0, 1, 3]])
     for k in range(250):
         fast.cycle(states.p[k], states.v[k], states.a[k])
         assert fast.residual < 1e-10
-    ref = mapping.evaluate(alpha, states.p[249], states.v[249], states.a[249])
+    ref = mapping.motion(alpha, states.p[249], states.v[249], states.a[249])
     np.testing.assert_allclose(fast.tau, ref.tau, atol=1e-9)
 
 

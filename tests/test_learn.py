@@ -6,18 +6,22 @@ import numpy as np
 import pytest
 
 from catchmap.__main__ import main
-from catchmap.ball import flight_states, generate_throws
+from catchmap.arm.robot import Robot
+from catchmap.ball.flight import flight_states
+from catchmap.ball.scenarios import generate_throws
 from catchmap.errors import MappingFileError
-from catchmap.fast import FastTrace
-from catchmap.learn import LearnConfig, evaluate_throw, learn_mapping, prepare
-from catchmap.mapping import Mapping, trace_throw
-from catchmap.mapping_file import (
+from catchmap.learning.learn import LearnConfig, learn_mapping
+from catchmap.learning.problem import prepare
+from catchmap.learning.report import report_throw
+from catchmap.mapping.fast import FastTrace
+from catchmap.mapping.learned import (
     LearnedMapping,
     load_default_mapping,
     load_mapping,
     save_mapping,
 )
-from catchmap.robot import Robot
+from catchmap.mapping.mapping import Mapping
+from catchmap.mapping.trace import trace_throw
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +50,7 @@ def test_learned_alpha_is_what_the_reports_say(small):
     mapping = Mapping(robot, learned.spec)
     throw = generate_throws(8, seed=3)[5]
     data = prepare(mapping, trace_throw(mapping, flight_states(throw)))
-    report = evaluate_throw(robot, data, learned.alpha)
+    report = report_throw(robot, data, learned.alpha)
     assert report.within_limits
     assert np.all(report.peak_tau <= 1.0) and np.all(report.peak_qd <= 1.0)
 
@@ -92,7 +96,7 @@ def test_shipped_highspeed_mapping_keeps_new_throws_within_limits():
     fast = FastTrace(mapping)
     throws = generate_throws(40, seed=777, robot=robot)
     reports = [
-        evaluate_throw(
+        report_throw(
             robot,
             prepare(mapping, trace_throw(mapping, flight_states(t), fast=fast)),
             learned.alpha,

@@ -3,17 +3,14 @@
 import numpy as np
 import pytest
 
-from catchmap.ball import flight_states, generate_throws
+from catchmap.arm.robot import PEDESTAL_HEIGHT_M, Robot
+from catchmap.ball.flight import flight_states
+from catchmap.ball.scenarios import generate_throws
 from catchmap.errors import MappingError, UnreachableThrow
-from catchmap.mapping import (
-    Mapping,
-    MappingSpec,
-    basis,
-    catch_feasibility,
-    start_correction,
-    trace_throw,
-)
-from catchmap.robot import PEDESTAL_HEIGHT_M, Robot
+from catchmap.mapping.mapping import Mapping
+from catchmap.mapping.spec import MappingSpec, basis
+from catchmap.mapping.start import start_correction
+from catchmap.mapping.trace import catch_feasibility, trace_throw
 
 G = np.array([0.0, 0.0, -9.81])
 P0 = np.array([3.0, -0.1, 1.6])
@@ -95,10 +92,10 @@ def test_desired_rates_match_finite_differences_along_a_throw(mapping):
     h = 1e-5
     q_warm = None
     for t in np.linspace(0.0, 0.25, 6):
-        state = mapping.evaluate(alpha, *ballistic(t), q_warm)
+        state = mapping.motion(alpha, *ballistic(t), q_warm)
         q_warm = state.q_c[[0, 1, 3]]
-        plus = mapping.evaluate(alpha, *ballistic(t + h), q_warm)
-        minus = mapping.evaluate(alpha, *ballistic(t - h), q_warm)
+        plus = mapping.motion(alpha, *ballistic(t + h), q_warm)
+        minus = mapping.motion(alpha, *ballistic(t - h), q_warm)
         assert rel_err(state.qd, (plus.q - minus.q) / (2 * h)) <= 1e-6
         assert rel_err(state.qdd, (plus.qd - minus.qd) / (2 * h)) <= 1e-6
         assert rel_err(state.qd_c, (plus.q_c - minus.q_c) / (2 * h)) <= 1e-6
@@ -130,7 +127,7 @@ def test_catch_property_for_random_alpha(mapping):
     rng = np.random.default_rng(4)
     for _ in range(10):
         alpha = rng.normal(0.0, 2.0, (mapping.spec.n_basis, 4))
-        state = mapping.evaluate(alpha, r, rd, rdd, q_near)
+        state = mapping.motion(alpha, r, rd, rdd, q_near)
         assert abs(state.q_c[3] - mapping.spec.q_alpha) < 1e-9
         assert np.linalg.norm(robot.catch_position(state.q) - r) <= 1e-9
         hand_velocity = robot.catch_jacobian(state.q) @ state.qd
@@ -140,21 +137,21 @@ def test_catch_property_for_random_alpha(mapping):
 def test_start_continuity_holds_after_the_correction(mapping):
     rng = np.random.default_rng(5)
     r, rd, rdd = ballistic(0.0)
-    state0 = mapping.evaluate(mapping.zero_alpha(), r, rd, rdd)
+    state0 = mapping.motion(mapping.zero_alpha(), r, rd, rdd)
     for _ in range(10):
         q_start, qd_start = rng.uniform(-1, 1, 4) + [0, 0.5, 0, 2.0], rng.uniform(-2, 2, 4)
         alpha_star = rng.normal(0.0, 1.0, (mapping.spec.n_basis, 4))
         alpha = start_correction(
             alpha_star, state0.phi, state0.phi_d, q_start - state0.q_c, qd_start - state0.qd_c
         )
-        state = mapping.evaluate(alpha, r, rd, rdd, state0.q_c[[0, 1, 3]])
+        state = mapping.motion(alpha, r, rd, rdd, state0.q_c[[0, 1, 3]])
         assert np.max(np.abs(state.q - q_start)) <= 1e-9
         assert np.max(np.abs(state.qd - qd_start)) <= 1e-9
 
 
 def test_correction_is_the_minimum_norm_change(mapping):
     r, rd, rdd = ballistic(0.0)
-    s0 = mapping.evaluate(mapping.zero_alpha(), r, rd, rdd)
+    s0 = mapping.motion(mapping.zero_alpha(), r, rd, rdd)
     rng = np.random.default_rng(6)
     alpha_star = rng.normal(size=(mapping.spec.n_basis, 4))
     err_q, err_qd = rng.normal(size=4), rng.normal(size=4)
@@ -199,7 +196,7 @@ def test_solve_errors_are_explicit(mapping):
 
 
 def test_a_throw_that_never_arrives_is_unreachable(mapping):
-    from catchmap.ball import Throw
+    from catchmap.ball.throw import Throw
 
     t = np.arange(0, 0.3, 1e-3)
     away = Throw(t, P0 + np.outer(t, [5.0, 0.0, 0.0]), name="away", v_release=[5.0, 0, 0])

@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 
 from catchmap.__main__ import main
-from catchmap.ball import flight_states
+from catchmap.arm.robot import Robot
+from catchmap.ball.flight import flight_states
+from catchmap.ball.mocap import flights_in, place_toward, prediction_errors, read_qualisys_tsv
+from catchmap.ball.throw_file import read_throws
 from catchmap.errors import ThrowFileError
-from catchmap.mapping import Mapping, trace_throw
-from catchmap.mocap import flights_in, place_toward, prediction_errors, read_qualisys_tsv
-from catchmap.robot import Robot
-from catchmap.throw_file import read_throws
+from catchmap.mapping.mapping import Mapping
+from catchmap.mapping.trace import trace_throw
 
 DATA = Path(__file__).parent / "data" / "mocap_one_throw.tsv"
 

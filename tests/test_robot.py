@@ -4,14 +4,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from catchmap.arm.profiles import PROFILES, get_profile
+from catchmap.arm.robot import PEDESTAL_HEIGHT_M, Robot, build_full_model
 from catchmap.errors import InvalidParameter
-from catchmap.robot import (
-    PEDESTAL_HEIGHT_M,
-    PROFILES,
-    Robot,
-    build_full_model,
-    get_profile,
-)
 
 # DESIGN §5: standard DH (a, alpha, d) per joint, no theta offsets; tool d = 0.35.
 DH = [

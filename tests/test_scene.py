@@ -4,9 +4,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from catchmap.robot import HAND_OPEN, PROFILES, Robot
-from catchmap.scene import VISION_CAMERAS, SceneIndex, build_model, build_spec
-from catchmap.sim import Simulation
+from catchmap.arm.profiles import PROFILES
+from catchmap.arm.robot import HAND_OPEN, Robot
+from catchmap.sim.scene import VISION_CAMERAS, SceneIndex, build_model, build_spec
+from catchmap.sim.simulation import Simulation
 
 
 @pytest.mark.parametrize("profile", sorted(PROFILES))
@@ -89,7 +90,7 @@ def test_dropped_ball_lands_below_its_release():
 
 def test_simulated_flight_follows_the_flight_model():
     """MuJoCo's ball, with drag applied as a force, stays on the flight model's path."""
-    from catchmap.ball import generate_throws
+    from catchmap.ball.scenarios import generate_throws
 
     throw = generate_throws(1, seed=3)[0]
     sim = Simulation()

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from catchmap import throw_file
-from catchmap.ball import Throw
+from catchmap.ball import throw_file
+from catchmap.ball.throw import Throw
+from catchmap.ball.throw_file import MIN_SAMPLES, read_throw, read_throws, write_throw
 from catchmap.errors import ThrowFileError
-from catchmap.throw_file import MIN_SAMPLES, read_throw, read_throws, write_throw
 
 
 def make_throw(n: int = 30, seed: int = 0) -> Throw:

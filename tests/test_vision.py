@@ -3,10 +3,12 @@
 import numpy as np
 import pytest
 
-from catchmap.ball import flight_states, generate_throws
-from catchmap.estimate import BallEstimator, EstimatorConfig
-from catchmap.sim import Simulation
-from catchmap.vision import StereoVision, VisionConfig, triangulate
+from catchmap.ball.flight import flight_states
+from catchmap.ball.scenarios import generate_throws
+from catchmap.perception.estimator import BallEstimator, EstimatorConfig
+from catchmap.perception.stereo import StereoVision, VisionConfig
+from catchmap.perception.triangulation import triangulate
+from catchmap.sim.simulation import Simulation
 
 
 @pytest.fixture(scope="module")

@@ -8,12 +8,11 @@ from pathlib import Path
 
 from catchmap.errors import CatchmapError
 from catchmap.files import make_folder, write_json
-
-VISION_MODES = ("ideal", "stereo", "rendered")
+from catchmap.perception.pipeline import VISION_MODES
 
 
 def _parser() -> argparse.ArgumentParser:
-    from catchmap.robot import DEFAULT_PROFILE, PROFILES
+    from catchmap.arm.profiles import DEFAULT_PROFILE, PROFILES
 
     parser = argparse.ArgumentParser(
         prog="catchmap",
@@ -95,7 +94,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _demo(args: argparse.Namespace) -> None:
-    from catchmap.demo import run_demo
+    from catchmap.outputs.demo import run_demo
 
     print(run_demo(args.out, profile=args.profile, seed=args.seed, vision=args.vision).summary())
 
@@ -103,25 +102,26 @@ def _demo(args: argparse.Namespace) -> None:
 def _eval(args: argparse.Namespace) -> None:
     import os
 
-    from catchmap.evaluate import evaluate_many, record_dict
+    from catchmap.evaluation.campaign import evaluate_many
+    from catchmap.evaluation.record import record_dict
 
     if args.throws is not None:
-        from catchmap.throw_file import read_throws
+        from catchmap.ball.throw_file import read_throws
 
         throws = read_throws(args.throws)
     else:
         if args.n < 1:
             raise CatchmapError(f"--n must be at least 1, got {args.n}")
-        from catchmap.ball import generate_throws
+        from catchmap.ball.scenarios import generate_throws
 
         throws = generate_throws(args.n, seed=args.seed)
     if args.mapping is not None:
-        from catchmap.mapping_file import load_mapping
-        from catchmap.robot import Robot
+        from catchmap.arm.robot import Robot
+        from catchmap.mapping.learned import load_mapping
 
         load_mapping(args.mapping, Robot(args.profile))  # refuse a wrong file before forking
     workers = args.workers if args.workers > 0 else (os.cpu_count() or 1)
-    from catchmap.vision import VisionConfig
+    from catchmap.perception.stereo import VisionConfig
 
     vision_config = VisionConfig(
         pixel_noise=args.pixel_noise, latency_s=args.latency, frame_loss=args.frame_loss
@@ -152,8 +152,8 @@ def _eval(args: argparse.Namespace) -> None:
 def _mocap(args: argparse.Namespace) -> None:
     import numpy as np
 
-    from catchmap.mocap import flights_in, place_toward, prediction_errors
-    from catchmap.throw_file import write_throw
+    from catchmap.ball.mocap import flights_in, place_toward, prediction_errors
+    from catchmap.ball.throw_file import write_throw
 
     raw, placed = make_folder(args.out / "raw"), make_folder(args.out / "placed")
     flights = []
@@ -188,8 +188,8 @@ def _mocap(args: argparse.Namespace) -> None:
 def _throws(args: argparse.Namespace) -> None:
     from tqdm import tqdm
 
-    from catchmap.ball import generate_throws
-    from catchmap.throw_file import write_throw
+    from catchmap.ball.scenarios import generate_throws
+    from catchmap.ball.throw_file import write_throw
 
     make_folder(args.out)
     throws = generate_throws(args.n, seed=args.seed)
@@ -204,14 +204,14 @@ def _throws(args: argparse.Namespace) -> None:
 
 def _learn(args: argparse.Namespace) -> None:
 
-    from catchmap.learn import LearnConfig, learn_mapping
-    from catchmap.mapping_file import save_mapping
+    from catchmap.learning.learn import LearnConfig, learn_mapping
+    from catchmap.mapping.learned import save_mapping
 
     if args.n < 3 or args.heldout < 0 or args.degree < 2:
         raise CatchmapError("--n must be >= 3, --heldout >= 0 and --degree >= 2")
     throws = None
     if args.throws is not None:
-        from catchmap.throw_file import read_throws
+        from catchmap.ball.throw_file import read_throws
 
         throws = read_throws(args.throws)
     config = LearnConfig(
@@ -250,7 +250,7 @@ def _learn(args: argparse.Namespace) -> None:
 
 
 def _figure2(args: argparse.Namespace) -> None:
-    from catchmap.figures import figure2
+    from catchmap.outputs.figures import figure2
 
     make_folder(args.out)
     print(
@@ -260,7 +260,7 @@ def _figure2(args: argparse.Namespace) -> None:
 
 def _scene(args: argparse.Namespace) -> None:
     from catchmap.files import write_atomic
-    from catchmap.scene import build_spec
+    from catchmap.sim.scene import build_spec
 
     spec = build_spec(args.profile)
     spec.compile()

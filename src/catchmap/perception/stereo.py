@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from catchmap.errors import InvalidParameter
-
-# MuJoCo's camera looks along its −z with y up; the image's v axis points down.
-_MUJOCO_TO_CV = np.diag([1.0, -1.0, -1.0])
+from catchmap.perception.camera import PinholeCamera
+from catchmap.perception.image import disc_image, image_moments_centroid
+from catchmap.perception.triangulation import triangulate
 
 
 @dataclass(frozen=True)
@@ -50,136 +50,6 @@ class VisionConfig:
             raise InvalidParameter("vision needs images of >= 8 px, a positive rate, latency >= 0")
         if not 0 <= self.frame_loss < 1 or not 0 < self.threshold < 1 or self.pixel_noise < 0:
             raise InvalidParameter("frame_loss in [0, 1), threshold in (0, 1), noise >= 0")
-
-
-class PinholeCamera:
-    """A pinhole camera: world ↔ pixels (u right, v down, origin at the image's corner).
-
-    Args:
-        position: camera centre in the world [m], shape (3,).
-        rotation: camera axes in the world as MuJoCo gives them (columns x right, y up,
-            z backward), shape (3, 3).
-        fovy_deg: vertical field of view [deg]. width, height: image size [px].
-    """
-
-    def __init__(self, name, position, rotation, fovy_deg, width, height) -> None:
-        self.name = name
-        self.c = np.asarray(position, dtype=float).copy()
-        # World to camera (x right, y down, z forward).
-        self.R = _MUJOCO_TO_CV @ np.asarray(rotation, dtype=float).T
-        self.f = 0.5 * height / np.tan(np.radians(fovy_deg) / 2)
-        self.cx, self.cy = width / 2, height / 2
-        self.width, self.height = width, height
-        self.K = np.array([[self.f, 0, self.cx], [0, self.f, self.cy], [0, 0, 1.0]])
-        self.P = self.K @ np.hstack([self.R, (-self.R @ self.c)[:, None]])
-
-    @classmethod
-    def from_scene(cls, model, data, name: str, width: int = 128, height: int = 128):
-        """The camera ``name`` of a compiled scene (after a forward pass)."""
-        cam = model.camera(name).id
-        return cls(
-            name,
-            data.cam_xpos[cam],
-            data.cam_xmat[cam].reshape(3, 3),
-            float(model.cam_fovy[cam]),
-            width,
-            height,
-        )
-
-    def project(self, p_world: np.ndarray) -> tuple[np.ndarray, float]:
-        """Pixel coordinates (u, v) of a world point, and its depth [m] (<= 0: behind)."""
-        x = self.R @ (np.asarray(p_world, dtype=float) - self.c)
-        return np.array([self.cx + self.f * x[0] / x[2], self.cy + self.f * x[1] / x[2]]), x[2]
-
-    def ray(self, uv: np.ndarray) -> np.ndarray:
-        """Unit direction in the world of the ray through pixel coordinates (u, v)."""
-        d = self.R.T @ np.array([(uv[0] - self.cx) / self.f, (uv[1] - self.cy) / self.f, 1.0])
-        return d / np.linalg.norm(d)
-
-    def in_image(self, uv: np.ndarray) -> bool:
-        return bool(0.0 <= uv[0] < self.width and 0.0 <= uv[1] < self.height)
-
-
-def image_moments_centroid(image: np.ndarray, threshold: float, origin=(0, 0)):
-    """Centroid (u, v) [px] of the pixels above threshold, weighted by intensity (the
-    image moments m10/m00, m01/m00), or None if no pixel is above it."""
-    mask = image > threshold
-    if not mask.any():
-        return None
-    weights = np.where(mask, image, 0.0)
-    rows, cols = np.indices(image.shape)
-    m00 = weights.sum()
-    u = (weights * (cols + 0.5)).sum() / m00 + origin[0]
-    v = (weights * (rows + 0.5)).sum() / m00 + origin[1]
-    return np.array([u, v])
-
-
-def disc_image(
-    camera: PinholeCamera,
-    p_ball: np.ndarray,
-    radius: float,
-    supersample: int,
-    rng: np.random.Generator | None,
-    noise: float,
-):
-    """The ball's projected disc rasterized around it: (patch, (u0, v0)) or None if it is
-    behind the camera or entirely outside the image."""
-    uv, depth = camera.project(p_ball)
-    if depth <= radius:
-        return None
-    rho = camera.f * radius / np.sqrt(max(depth**2 - radius**2, 1e-12))
-    u0 = max(int(np.floor(uv[0] - rho)) - 2, 0)
-    v0 = max(int(np.floor(uv[1] - rho)) - 2, 0)
-    u1 = min(int(np.ceil(uv[0] + rho)) + 2, camera.width)
-    v1 = min(int(np.ceil(uv[1] + rho)) + 2, camera.height)
-    if u1 <= u0 or v1 <= v0:
-        return None
-    s = supersample
-    offsets = (np.arange(s) + 0.5) / s
-    us = u0 + (np.arange(u1 - u0)[:, None] + offsets[None, :]).ravel()
-    vs = v0 + (np.arange(v1 - v0)[:, None] + offsets[None, :]).ravel()
-    inside = ((us[None, :] - uv[0]) ** 2 + (vs[:, None] - uv[1]) ** 2) <= rho**2
-    patch = inside.reshape(v1 - v0, s, u1 - u0, s).mean(axis=(1, 3))
-    if rng is not None and noise > 0:
-        patch = patch + rng.normal(0.0, noise, patch.shape)
-    return patch, (u0, v0)
-
-
-def triangulate(cameras: list[PinholeCamera], uvs: list[np.ndarray], refine: int = 5):
-    """The world point seen at pixel coordinates ``uvs`` by ``cameras`` (two or more):
-    linear DLT, then Gauss-Newton on the reprojection error. Returns (point [m], RMS
-    reprojection error [px])."""
-    rows = []
-    for cam, uv in zip(cameras, uvs, strict=True):
-        rows.append(uv[0] * cam.P[2] - cam.P[0])
-        rows.append(uv[1] * cam.P[2] - cam.P[1])
-    _, _, vt = np.linalg.svd(np.array(rows))
-    X = vt[-1]
-    p = X[:3] / X[3]
-    for _ in range(refine):
-        residuals, jac = [], []
-        for cam, uv in zip(cameras, uvs, strict=True):
-            x = cam.R @ (p - cam.c)
-            proj = np.array([cam.cx + cam.f * x[0] / x[2], cam.cy + cam.f * x[1] / x[2]])
-            dproj_dx = cam.f / x[2] * np.array([[1, 0, -x[0] / x[2]], [0, 1, -x[1] / x[2]]])
-            residuals.append(proj - uv)
-            jac.append(dproj_dx @ cam.R)
-        r, J = np.concatenate(residuals), np.vstack(jac)
-        step = np.linalg.lstsq(J, -r, rcond=None)[0]
-        p = p + step
-        if np.linalg.norm(step) < 1e-12:
-            break
-    rms = float(
-        np.sqrt(
-            np.mean(
-                np.concatenate(
-                    [cam.project(p)[0] - uv for cam, uv in zip(cameras, uvs, strict=True)]
-                )
-                ** 2
-            )
-        )
-    )
-    return p, rms
 
 
 @dataclass(frozen=True)
@@ -229,7 +99,7 @@ class StereoVision:
         self._next_exposure = 0.0
         self._renderer = None
         if mode == "rendered":
-            from catchmap.render import _renderer
+            from catchmap.sim.render import _renderer
 
             self._renderer = _renderer(sim.model, config.width, config.height)
             self._renderer.enable_segmentation_rendering()

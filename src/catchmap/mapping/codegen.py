@@ -1,7 +1,7 @@
-"""The mapping's control cycle as CasADi-generated C, compiled at first use and cached.
+"""The mapping's control cycle as CasADi expressions, generated as C, compiled and cached.
 
 The symbolic mapping is the same mathematics as :class:`catchmap.mapping.Mapping`, built
-from the same Pinocchio model (``catchmap.symbolic``). Newton's method for ``l_c^{-1}`` is
+from the same Pinocchio model (``catchmap.arm.symbolic``). Newton's method for ``l_c^{-1}`` is
 unrolled a fixed number of steps from the previous cycle's solution (CasADi generates no
 code for ``rootfinder``); the residual is an output, for the controller to check.
 
@@ -21,12 +21,12 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from catchmap.mapping import Mapping
-from catchmap.symbolic import frame_position, rnea
+from catchmap.arm.symbolic import frame_position, rnea
+from catchmap.mapping.mapping import Mapping
 
 NEWTON_STEPS = 4
 _INPUTS = ("r", "rd", "rdd", "alpha", "q_warm")
-_OUTPUTS = ("q", "qd", "qdd", "tau", "q_c", "residual", "qd_c")
+_OUTPUTS = ("q", "qd", "qdd", "tau", "q_map", "residual", "qd_map")
 
 
 def _solve_parts(mapping: Mapping, newton_steps: int):
@@ -77,20 +77,18 @@ def build_trace_function(mapping: Mapping, newton_steps: int = NEWTON_STEPS) -> 
 
 
 def build_function(mapping: Mapping, newton_steps: int = NEWTON_STEPS) -> ca.Function:
-    """The cycle (r, ṙ, r̈, α, q_warm) → (q_d, q̇_d, q̈_d, τ_d, q_c, residual, q̇_c) as a
-    CasADi function; α enters column-major, shape (K·m,); q_c, q̇_c and q_warm over the
+    """The cycle (r, ṙ, r̈, α, q_warm) → (q_d, q̇_d, q̈_d, τ_d, q_map, residual, q̇_map) as a
+    CasADi function; α enters column-major, shape (K·m,); q_map, q̇_map and q_warm: q_c over the
     mapped joints."""
     spec, model = mapping.spec, mapping.robot.model
-    m, K, ie = spec.m, spec.n_basis, spec.elbow_slot
+    m, K = spec.m, spec.n_basis
     (r, rd, rdd, q_warm), (q, qdF, qddF, residual), qF, v = _solve_parts(mapping, newton_steps)
     alpha = ca.reshape(ca.SX.sym("alpha", K * m), K, m)
 
-    offset = np.array(spec.center, dtype=float)
-    offset[ie] = spec.q_alpha
-    x = (qF - offset) / np.asarray(spec.scale, dtype=float)
-    powers = np.array(spec.exponents)
-    powers[:, ie] += 2
-    phi = ca.vertcat(*[x[0] ** int(p[0]) * x[1] ** int(p[1]) * x[2] ** int(p[2]) for p in powers])
+    x = (qF - spec.offset) / np.asarray(spec.scale, dtype=float)
+    phi = ca.vertcat(
+        *[x[0] ** int(p[0]) * x[1] ** int(p[1]) * x[2] ** int(p[2]) for p in spec.powers]
+    )
     b = alpha.T @ phi  # (m, 1)
     B = ca.jacobian(b, qF)  # (m, 3)
     Bdot_v = ca.jacobian(B @ v, qF) @ v
@@ -152,89 +150,3 @@ def compile_function(function: ca.Function, key: str) -> Path | None:
             return None
         os.replace(built, library)  # atomic: parallel workers never load half a library
     return library
-
-
-class FastMapping:
-    """The per-cycle evaluation through a buffer, with the warm start kept inside.
-
-    Args:
-        mapping: the reference mapping whose structure and arm are compiled.
-        use_compiler: False forces CasADi's virtual machine (the no-compiler fallback).
-
-    Call :meth:`start` with the throw's corrected α and a first q_c, then :meth:`cycle`
-    once per vision sample; its outputs are arrays owned by this object, overwritten by the
-    next call (copy what must be kept).
-    """
-
-    def __init__(self, mapping: Mapping, use_compiler: bool = True) -> None:
-        self.mapping = mapping
-        function = build_function(mapping)
-        library = compile_function(function, cycle_key(function)) if use_compiler else None
-        self.compiled = library is not None
-        if library is not None:
-            function = ca.external(function.name(), str(library))
-        self._function = function  # the buffer refers to it: keep it alive
-        spec = mapping.spec
-        self._args = [
-            np.zeros(3),
-            np.zeros(3),
-            np.zeros(3),
-            np.zeros(spec.n_basis * spec.m),
-            np.zeros(3),
-        ]
-        self.q, self.qd, self.qdd, self.tau = (np.zeros(spec.m) for _ in range(4))
-        self.q_c, self.qd_c = np.zeros(3), np.zeros(3)
-        self._residual = np.zeros(1)
-        self._res = [self.q, self.qd, self.qdd, self.tau, self.q_c, self._residual, self.qd_c]
-        self._buffer, self._trigger = function.buffer()
-        for k, arg in enumerate(self._args):
-            self._buffer.set_arg(k, memoryview(arg))
-        for k, res in enumerate(self._res):
-            self._buffer.set_res(k, memoryview(res))
-
-    @property
-    def residual(self) -> float:
-        """|l_c(q_c) − r_o| of the last cycle [m]."""
-        return float(self._residual[0])
-
-    def start(self, alpha: np.ndarray, q_c_mapped: np.ndarray) -> None:
-        """Set the throw's coefficients (K, m) and the warm start (3,) for the first cycle."""
-        self._args[3][:] = np.asarray(alpha, dtype=float).reshape(-1, order="F")
-        self._args[4][:] = q_c_mapped
-
-    def cycle(self, r: np.ndarray, rd: np.ndarray, rdd: np.ndarray) -> None:
-        """One evaluation; results in ``q, qd, qdd, tau, q_c, qd_c`` and ``residual``."""
-        self._args[0][:] = r
-        self._args[1][:] = rd
-        self._args[2][:] = rdd
-        self._trigger()
-        self._args[4][:] = self.q_c
-
-
-class FastTrace:
-    """q_c and its rates along a throw, compiled (the learning's inner loop)."""
-
-    def __init__(self, mapping: Mapping, use_compiler: bool = True) -> None:
-        function = build_trace_function(mapping)
-        library = compile_function(function, cycle_key(function)) if use_compiler else None
-        if library is not None:
-            function = ca.external(function.name(), str(library))
-        self._function = function
-        self.args = [np.zeros(3) for _ in range(4)]
-        self.q, self.qd, self.qdd, self._residual = (
-            np.zeros(3),
-            np.zeros(3),
-            np.zeros(3),
-            np.zeros(1),
-        )
-        self._buffer, self._trigger = function.buffer()
-        for k, arg in enumerate(self.args):
-            self._buffer.set_arg(k, memoryview(arg))
-        for k, res in enumerate((self.q, self.qd, self.qdd, self._residual)):
-            self._buffer.set_res(k, memoryview(res))
-
-    def __call__(self, r, rd, rdd, q_warm) -> float:
-        """Evaluate at one ball state from a warm start; returns the residual [m]."""
-        self.args[0][:], self.args[1][:], self.args[2][:], self.args[3][:] = r, rd, rdd, q_warm
-        self._trigger()
-        return float(self._residual[0])

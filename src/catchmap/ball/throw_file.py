@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from catchmap.ball import Throw
+from catchmap.ball.throw import Throw
 from catchmap.errors import ThrowFileError
 from catchmap.files import write_atomic
 

@@ -61,16 +61,14 @@ def figure2(
     out_dir: Path, profile: str = "highspeed", seed: int = 0, mapping_path: Path | None = None
 ) -> Figure2:
     """Elbow angle and torque command against time for one throw, optimized vs not."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from catchmap.ball import flight_states, generate_throws
-    from catchmap.learn import evaluate_throw, prepare
-    from catchmap.mapping import Mapping, trace_throw
-    from catchmap.mapping_file import load_default_mapping, load_mapping
-    from catchmap.robot import Robot
+    from catchmap.arm.robot import Robot
+    from catchmap.ball.flight import flight_states
+    from catchmap.ball.scenarios import generate_throws
+    from catchmap.learning.problem import prepare
+    from catchmap.learning.report import report_throw
+    from catchmap.mapping.learned import load_default_mapping, load_mapping
+    from catchmap.mapping.mapping import Mapping
+    from catchmap.mapping.trace import trace_throw
 
     out_dir = make_folder(out_dir)
     robot = Robot(profile)
@@ -83,10 +81,37 @@ def figure2(
         q, qd, qdd = data.desired(alpha)
         tau = np.array([robot.inverse_dynamics(*row) for row in zip(q, qd, qdd, strict=True)])
         curves[label] = (q, tau)
-    rep = evaluate_throw(robot, data, learned.alpha)
-    rep0 = evaluate_throw(robot, data, np.zeros_like(learned.alpha))
+    rep = report_throw(robot, data, learned.alpha)
+    rep0 = report_throw(robot, data, np.zeros_like(learned.alpha))
     t = data.trace.t_s - data.trace.t_s[0]
     i = mapping.spec.elbow
+    png_path, csv_path = out_dir / "figure2.png", out_dir / "figure2.csv"
+    title = (
+        f"Fig. 2 reproduced ({profile} profile): throw {throw.name}, "
+        f"catch at {t[-1] * 1e3:.0f} ms after the motion start"
+    )
+    write_atomic(png_path, _plot(t, curves, i, mapping.spec.q_alpha, robot.tau_max, title))
+    write_atomic(csv_path, _csv(t, curves, i))
+    return Figure2(
+        throw.name,
+        t,
+        curves["opt"][0][:, i],
+        curves["unopt"][0][:, i],
+        curves["opt"][1][:, i],
+        curves["unopt"][1][:, i],
+        np.max(np.abs(curves["opt"][1]), axis=0),
+        np.max(np.abs(curves["unopt"][1]), axis=0),
+        rep.cost / rep0.cost,
+        (png_path, csv_path),
+    )
+
+
+def _plot(t, curves, i, q_alpha, tau_max, title) -> bytes:
+    """The three panels as PNG bytes: elbow angle, elbow torque, shoulder torque."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
 
     shoulder = 1  # J2, shoulder pitch: where the optimization matters most
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), constrained_layout=True)
@@ -98,38 +123,34 @@ def figure2(
         axes[0].plot(t * 1e3, q[:, i], style, lw=2, label=name)
         axes[1].plot(t * 1e3, tau[:, i], style, lw=2, label=name)
         axes[2].plot(t * 1e3, tau[:, shoulder], style, lw=2, label=name)
-    axes[0].axhline(mapping.spec.q_alpha, color="grey", lw=0.8, ls=":")
-    axes[0].text(t[0] * 1e3, mapping.spec.q_alpha, " q_α (catch)", va="bottom", color="grey")
+    axes[0].axhline(q_alpha, color="grey", lw=0.8, ls=":")
+    axes[0].text(t[0] * 1e3, q_alpha, " q_α (catch)", va="bottom", color="grey")
     for sign in (1, -1):
-        axes[1].axhline(sign * robot.tau_max[i], color="tab:red", lw=0.8, ls=":")
-        axes[2].axhline(sign * robot.tau_max[shoulder], color="tab:red", lw=0.8, ls=":")
-    axes[2].set(
-        xlabel="time from motion start [ms]",
-        ylabel="shoulder torque command τ2 [N m]",
-        title=f"(c) shoulder pitch torque (limits ±{robot.tau_max[shoulder]:.0f} N m)",
-    )
-    axes[0].set(
-        xlabel="time from motion start [ms]",
-        ylabel="elbow angle q4 [rad]",
-        title="(a) elbow joint angle",
-    )
+        axes[1].axhline(sign * tau_max[i], color="tab:red", lw=0.8, ls=":")
+        axes[2].axhline(sign * tau_max[shoulder], color="tab:red", lw=0.8, ls=":")
+    x_label = "time from motion start [ms]"
+    axes[0].set(xlabel=x_label, ylabel="elbow angle q4 [rad]", title="(a) elbow joint angle")
     axes[1].set(
-        xlabel="time from motion start [ms]",
+        xlabel=x_label,
         ylabel="elbow torque command τ4 [N m]",
-        title=f"(b) elbow torque command (limits ±{robot.tau_max[i]:.0f} N m)",
+        title=f"(b) elbow torque command (limits ±{tau_max[i]:.0f} N m)",
+    )
+    axes[2].set(
+        xlabel=x_label,
+        ylabel="shoulder torque command τ2 [N m]",
+        title=f"(c) shoulder pitch torque (limits ±{tau_max[shoulder]:.0f} N m)",
     )
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend()
-    fig.suptitle(
-        f"Fig. 2 reproduced ({profile} profile): throw {throw.name}, "
-        f"catch at {t[-1] * 1e3:.0f} ms after the motion start"
-    )
+    fig.suptitle(title)
     png = io.BytesIO()
     fig.savefig(png, format="png", dpi=120)
     plt.close(fig)
-    png_path, csv_path = out_dir / "figure2.png", out_dir / "figure2.csv"
-    write_atomic(png_path, png.getvalue())
+    return png.getvalue()
+
+
+def _csv(t, curves, i) -> str:
     text = io.StringIO()
     writer = csv.writer(text, lineterminator="\n")
     writer.writerow(["t_s", "q4_opt_rad", "q4_unopt_rad", "tau4_opt_Nm", "tau4_unopt_Nm"])
@@ -143,16 +164,4 @@ def figure2(
                 f"{curves['unopt'][1][k, i]:.4f}",
             ]
         )
-    write_atomic(csv_path, text.getvalue())
-    return Figure2(
-        throw.name,
-        t,
-        curves["opt"][0][:, i],
-        curves["unopt"][0][:, i],
-        curves["opt"][1][:, i],
-        curves["unopt"][1][:, i],
-        np.max(np.abs(curves["opt"][1]), axis=0),
-        np.max(np.abs(curves["unopt"][1]), axis=0),
-        rep.cost / rep0.cost,
-        (png_path, csv_path),
-    )
+    return text.getvalue()

@@ -5,9 +5,11 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from catchmap.ball import DEFAULT_BALL, BallParams, Throw
-from catchmap.robot import HAND_OPEN, Q_READY, get_profile
-from catchmap.scene import SceneIndex, build_model
+from catchmap.arm.profiles import get_profile
+from catchmap.arm.robot import HAND_OPEN, Q_READY
+from catchmap.ball.flight import DEFAULT_BALL, BallParams
+from catchmap.ball.throw import Throw
+from catchmap.sim.scene import SceneIndex, build_model
 
 # Share of the speed limit over which a joint's driving torque fades to zero [-].
 SERVO_SPEED_BAND = 0.05
@@ -17,7 +19,7 @@ class Simulation:
     """The catching scene stepped at its 1 ms time step.
 
     MuJoCo's own fluid model is off (air density 0); the ball's drag and Magnus force of
-    :mod:`catchmap.ball` are applied as an external force at every step, so that simulation
+    :mod:`catchmap.ball.flight` are applied as an external force at every step, so that simulation
     and flight model are the same physics.
 
     The arm's actuators obey the profile: torque within ±τ_max, and a speed limit like a
@@ -91,11 +93,25 @@ class Simulation:
         dof = self.index.ball_dof
         return self.data.qvel[dof : dof + 3].copy()
 
+    def ball_contacts(self) -> list[int]:
+        """The geoms the ball touches now (hand, arm, pedestal or floor), by id."""
+        ball_geom = self.index.ball_geom
+        touching = []
+        for c in self.data.contact[: self.data.ncon]:
+            g1, g2 = int(c.geom[0]), int(c.geom[1])
+            if ball_geom in (g1, g2):
+                touching.append(g2 if g1 == ball_geom else g1)
+        return touching
+
     def ball_in_contact(self) -> bool:
         """Whether the ball touches anything (hand, arm, pedestal or floor)."""
-        ball_geom = self.model.geom("ball").id
-        contacts = self.data.contact[: self.data.ncon]
-        return any(ball_geom in (int(c.geom[0]), int(c.geom[1])) for c in contacts)
+        return bool(self.ball_contacts())
+
+    def body_velocity(self, body: int) -> np.ndarray:
+        """World velocity of a body's origin [m/s], from MuJoCo's point Jacobian."""
+        jacp = np.zeros((3, self.model.nv))
+        mujoco.mj_jac(self.model, self.data, jacp, None, self.data.xpos[body], body)
+        return jacp @ self.data.qvel
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo's warnings raised so far, by name, with their counts (empty if none)."""

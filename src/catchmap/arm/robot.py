@@ -1,6 +1,6 @@
 """The arm: kinematics of the catch point, dynamics and limits, from Pinocchio.
 
-The model is the URDF in ``catchmap/models`` (the one source of truth for the arm's
+The model is the URDF in ``catchmap/arm/models`` (the one source of truth for the arm's
 numbers; the MuJoCo scene is compiled from the same file). The hand's finger joints are
 locked at their open pose, so :class:`Robot` is the 4-DOF arm carrying a rigid hand.
 """
@@ -8,16 +8,16 @@ locked at their open pose, so :class:`Robot` is the 4-DOF arm carrying a rigid h
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from catchmap.errors import InvalidParameter
+from catchmap.arm.newton import newton
+from catchmap.arm.profiles import DEFAULT_PROFILE, get_profile
 
-URDF_PATH = Path(str(resources.files("catchmap") / "models" / "wam4.urdf"))
+URDF_PATH = Path(str(resources.files("catchmap.arm") / "models" / "wam4.urdf"))
 
 # The arm's base plate stands on a 0.5 m pedestal (DESIGN §2): J1 at 0.846 m.
 PEDESTAL_HEIGHT_M = 0.5
@@ -29,73 +29,10 @@ Q_HOME = np.array([0.0, -1.96, 0.0, 3.1])
 # The hand's open pose while the arm moves to a catch: each finger's proximal joint lifted
 # 1 rad, distal straight, a cup the ball enters along the palm normal [rad].
 HAND_OPEN = (1.0, 0.0) * 3
+# The hand's links (the URDF's): the palm and the three two-link fingers.
+HAND_LINKS = ("palm", *(f"f{k}_{part}" for k in (1, 2, 3) for part in ("proximal", "distal")))
 # Waiting pose before a throw: hand raised in front of the shoulder, elbow bent [rad].
 Q_READY = np.array([0.0, 0.4, 0.0, 2.0])
-
-
-@dataclass(frozen=True)
-class ArmProfile:
-    """Joint limits of one actuation of the arm (the links are the same for every profile).
-
-    Attributes:
-        name: the profile's name.
-        tau_max: symmetric torque limit per joint in [N m], shape (4,).
-        qd_max: symmetric velocity limit per joint in [rad/s], shape (4,).
-        armature: reflected rotor inertia per joint in [kg m^2], shape (4,).
-        source: where the numbers come from, in one line.
-    """
-
-    name: str
-    tau_max: tuple[float, float, float, float]
-    qd_max: tuple[float, float, float, float]
-    armature: tuple[float, float, float, float]
-    source: str
-
-
-# Reflected motor inertias of the stock gearing (Barrett WAM, libbarrett wam4.conf rotor
-# inertias times gear ratio squared), DESIGN §5. The high-speed profile keeps them: a
-# conservative choice, since faster (lower-ratio) drives would reflect less inertia.
-_ARMATURE_STOCK = (0.205, 0.094, 0.094, 0.035)
-
-PROFILES: dict[str, ArmProfile] = {
-    # Barrett's motor data through the stock cable drives (DESIGN §2): continuous torque
-    # and no-load speed at the joint. It cannot velocity-match an 8 m/s ball: the elbow
-    # alone must turn at ~30 rad/s at the catch (catchmap.mapping feasibility check).
-    "stock": ArmProfile(
-        name="stock",
-        tau_max=(62.6, 84.2, 50.1, 26.8),
-        qd_max=(2.4, 3.5, 6.0, 5.6),
-        armature=_ARMATURE_STOCK,
-        source="Barrett WAM motor data: continuous torque, no-load speed at the joint",
-    ),
-    # An assumption, not a product: the same links driven by actuators fast enough for
-    # velocity-matched catches of 8-10 m/s balls.
-    # Speed: the joint speed a catch requires is J_F^-1 v_ball at the crossing of the
-    # catching surface, whatever the mapping's free terms are (DESIGN §1). Over 2000 seeded
-    # throws of the paper scenario (`python scripts/derive_highspeed_profile.py`) its
-    # maximum is (9.14, 17.02, -, 33.37) rad/s for (J1, J2, J3, J4) (median 3.1, 11.4, -,
-    # 27.6; J3 is held at 0 by the mapping). The limit is that maximum times 1.3, for the
-    # approach before the catch, rounded up; J3 gets J2's.
-    # Torque: three times the stock continuous torque, the usual short-term peak of
-    # brushless servo drives; a throw lasts under 0.5 s.
-    "highspeed": ArmProfile(
-        name="highspeed",
-        tau_max=(187.8, 252.6, 150.3, 80.4),
-        qd_max=(12.0, 23.0, 23.0, 44.0),
-        armature=_ARMATURE_STOCK,
-        source="assumption: speed from the catch requirement x 1.3, torque 3x stock",
-    ),
-}
-DEFAULT_PROFILE = "highspeed"
-
-
-def get_profile(name: str) -> ArmProfile:
-    """The arm profile called ``name``; an unknown name is an :class:`InvalidParameter`."""
-    try:
-        return PROFILES[name]
-    except KeyError:
-        known = ", ".join(sorted(PROFILES))
-        raise InvalidParameter(f"unknown arm profile {name!r}; choose one of: {known}") from None
 
 
 def model_hash(urdf_path: Path = URDF_PATH) -> str:
@@ -187,3 +124,21 @@ class Robot:
     def within_joint_limits(self, q: np.ndarray) -> bool:
         """Whether q lies inside the URDF's joint position limits."""
         return bool(np.all(q >= self.q_min) and np.all(q <= self.q_max))
+
+    def solve_catch_point(
+        self, p_world: np.ndarray, q_warm: np.ndarray, joints: list[int], iterations: int
+    ) -> np.ndarray:
+        """Inverse kinematics of the catch point: ``iterations`` Newton steps on ``joints``
+        (three of them) from ``q_warm``, the others held. Returns q [rad], shape (nq,)."""
+        q = np.array(q_warm, dtype=float)
+
+        def residual(x):
+            q[joints] = x
+            return self.catch_position(q) - p_world
+
+        def jacobian(x):
+            q[joints] = x
+            return self.catch_jacobian(q)[:, joints]
+
+        q[joints] = newton(residual, jacobian, q[joints], 0.0, iterations)[0]
+        return q

@@ -1,7 +1,7 @@
 """Ball-state estimation from triangulated measurements: a drag-aware extended Kalman filter.
 
 State (p, v) in the world frame; the prediction integrates the flight model of
-:mod:`catchmap.ball` (gravity and quadratic drag), so the reported acceleration is the
+:mod:`catchmap.ball.flight` (gravity and quadratic drag), so the reported acceleration is the
 model's at the estimated velocity. Measurements arrive late (latency): the filter keeps its
 state at the last exposure time and predicts forward to now for the controller. Outliers
 are gated on the Mahalanobis distance; lost frames are bridged by prediction; the track is
@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from catchmap.ball import DEFAULT_BALL, BallParams, acceleration, integrate_flight
-from catchmap.control import BallState
+from catchmap.ball.flight import DEFAULT_BALL, BallParams, acceleration, integrate_flight
+from catchmap.control.types import BallState
 from catchmap.errors import InvalidParameter
 
 
@@ -159,20 +159,3 @@ class BallEstimator:
     def covariance(self) -> np.ndarray | None:
         """The state covariance (p, v) at the filter's time, shape (6, 6)."""
         return None if self.P is None else self.P.copy()
-
-
-class VisionPipeline:
-    """Cameras and estimator behind the controller's ball-state interface: call it once per
-    control cycle with the current time."""
-
-    def __init__(self, vision, estimator: BallEstimator) -> None:
-        self.vision, self.estimator = vision, estimator
-
-    def reset(self) -> None:
-        self.vision.reset()
-        self.estimator.reset()
-
-    def __call__(self, time_s: float) -> BallState:
-        for m in self.vision.update(time_s):
-            self.estimator.update(m.t_s, m.p)
-        return self.estimator.state_at(time_s)

@@ -36,48 +36,56 @@ def run_demo(
     """Throw 0 of ``seed`` against the catching controller; plots, frames and record.
 
     ``vision``: what the controller sees (``ideal``, ``stereo`` or ``rendered``)."""
-    from catchmap.ball import flight_states, generate_throws
-    from catchmap.evaluate import Log, record_dict, run_throw
+    from catchmap.arm.robot import Robot
+    from catchmap.ball.flight import flight_states
+    from catchmap.ball.scenarios import generate_throws
+    from catchmap.ball.throw_file import write_throw
+    from catchmap.evaluation.episode import build_rig, run_throw
+    from catchmap.evaluation.record import Log, record_dict
     from catchmap.files import make_folder, write_atomic, write_json
-    from catchmap.mapping import Mapping, catch_feasibility
-    from catchmap.mapping_file import load_default_mapping
-    from catchmap.render import render_strip, save_png
-    from catchmap.robot import Robot
-    from catchmap.sim import Simulation
-    from catchmap.throw_file import write_throw
+    from catchmap.mapping.learned import load_default_mapping
+    from catchmap.mapping.trace import catch_feasibility
 
     start = time.perf_counter()
-    out_dir = Path(out_dir)
-    make_folder(out_dir)
+    out_dir = make_folder(out_dir)
     robot = Robot(profile)
-    learned = load_default_mapping(robot)
+    rig = build_rig(profile, learned=load_default_mapping(robot), vision=vision)
     throw = generate_throws(1, seed=seed, robot=robot)[0]
-    feasibility = catch_feasibility(Mapping(robot, learned.spec), flight_states(throw))
-    sim = Simulation(profile)
+    feasibility = catch_feasibility(rig.mapping, flight_states(throw))
     log = Log()
-    record = run_throw(throw, profile, learned, log=log, sim=sim, vision=vision)
-
-    t = np.array(log.t_s)
-    plots = out_dir / "joints.png"
-    write_atomic(plots, _joint_plot(robot, t, log, record, profile))
-    # Twelve frames 33 ms apart, the eighth at the catch (or mid-run for a miss).
-    t_mark = record.t_catch_s if np.isfinite(record.t_catch_s) else float(t[len(t) // 2])
-    times = t_mark + FRAME_INTERVAL_S * np.arange(-7, 5)
-    picks = [int(np.argmin(np.abs(t - tf))) for tf in times if t[0] <= tf <= t[-1]]
-    frames = out_dir / "frames.png"
-    save_png(
-        frames, render_strip(sim.model, [log.qpos[k] for k in picks], ("view_far", "view_close"))
-    )
+    record = run_throw(throw, rig=rig, log=log)
+    plots, frames = out_dir / "joints.png", out_dir / "frames.png"
+    write_atomic(plots, _joint_plot(robot, np.array(log.t_s), log, record, profile))
+    _write_frames(frames, rig.sim.model, log, record)
     throw_path, record_path = out_dir / "throw.csv", out_dir / "record.json"
     write_throw(throw_path, throw, comment=f"catchmap demo: paper scenario, seed {seed}")
     write_json(record_path, record_dict(record))
+    return DemoResult(
+        _summary_lines(throw, record, feasibility, profile, vision, rig.sim.warnings()),
+        record_dict(record),
+        (plots, frames, throw_path, record_path),
+        time.perf_counter() - start,
+    )
 
+
+def _write_frames(path: Path, model, log, record) -> None:
+    """Twelve frames 33 ms apart, the eighth at the catch (or mid-run for a miss)."""
+    from catchmap.sim.render import render_strip, save_png
+
+    t = np.array(log.t_s)
+    t_mark = record.t_catch_s if np.isfinite(record.t_catch_s) else float(t[len(t) // 2])
+    times = t_mark + FRAME_INTERVAL_S * np.arange(-7, 5)
+    picks = [int(np.argmin(np.abs(t - tf))) for tf in times if t[0] <= tf <= t[-1]]
+    save_png(path, render_strip(model, [log.qpos[k] for k in picks], ("view_far", "view_close")))
+
+
+def _summary_lines(throw, record, feasibility, profile, vision, warnings) -> tuple[str, ...]:
     speed = float(np.linalg.norm(throw.v_release))
     r0 = throw.p_world[0]
     verdict = "CAUGHT" if record.success else f"MISSED ({record.reason})"
     if record.success and not feasibility.feasible:
         verdict = "CAUGHT BY IMPACT (this profile cannot velocity-match the throw)"
-    lines = (
+    return (
         f"throw {throw.name}: released at ({r0[0]:.2f}, {r0[1]:.2f}, {r0[2]:.2f}) m at "
         f"{speed:.1f} m/s; arm profile {profile}; vision {vision}",
         feasibility.line(),
@@ -97,13 +105,7 @@ def run_demo(
             else "ball state: the simulation's truth"
         ),
         f"tracking error {record.tracking_error_rad * 1e3:.1f} mrad; MuJoCo warnings: "
-        + (", ".join(sim.warnings()) or "none"),
-    )
-    return DemoResult(
-        lines,
-        record_dict(record),
-        (plots, frames, throw_path, record_path),
-        time.perf_counter() - start,
+        + (", ".join(warnings) or "none"),
     )
 
 

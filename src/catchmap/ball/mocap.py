@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from catchmap.ball import Throw
+from catchmap.ball.throw import Throw
 from catchmap.errors import ThrowFileError
 
 G = 9.81
@@ -203,7 +203,7 @@ def place_toward(
 def prediction_errors(flights: list[Throw], horizon_s: float = 0.1, config=None) -> np.ndarray:
     """The estimator run on each flight's measured samples: position errors [m] of its
     prediction ``horizon_s`` ahead against the sample measured then."""
-    from catchmap.estimate import BallEstimator, EstimatorConfig
+    from catchmap.perception.estimator import BallEstimator, EstimatorConfig
 
     config = config or EstimatorConfig(meas_sigma_m=0.002)
     errors = []

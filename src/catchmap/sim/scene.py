@@ -1,6 +1,6 @@
 """The MuJoCo scene: the arm compiled from the URDF, on its pedestal, with hand, ball, cameras.
 
-The arm's geometry, masses and joint limits come from the URDF only (``catchmap.robot``);
+The arm's geometry, masses and joint limits come from the URDF only (``catchmap.arm.robot``);
 this module adds what a URDF cannot hold: the pedestal, floor, ball, cameras, actuators and
 the profile's reflected motor inertias.
 """
@@ -12,16 +12,17 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from catchmap.ball import DEFAULT_BALL, BallParams
-from catchmap.robot import (
+from catchmap.arm.profiles import get_profile
+from catchmap.arm.robot import (
     ARM_JOINTS,
     FINGER_JOINTS,
+    HAND_LINKS,
     PEDESTAL_HEIGHT_M,
     Q_HOME,
     Q_READY,
     URDF_PATH,
-    get_profile,
 )
+from catchmap.ball.flight import DEFAULT_BALL, BallParams
 
 TIMESTEP_S = 0.001
 # A rubber ball bounces back with ~0.7 of its impact speed; MuJoCo's contact is a damped
@@ -144,7 +145,7 @@ def build_spec(
     )
     spec.body("base_link").pos = [0.0, 0.0, PEDESTAL_HEIGHT_M]
 
-    hand_bodies = {"palm", *(f"f{k}_{part}" for k in (1, 2, 3) for part in ("proximal", "distal"))}
+    hand_bodies = set(HAND_LINKS)
     for geom in spec.geoms:
         if geom.name in ("floor", "pedestal"):
             continue
@@ -237,6 +238,9 @@ class SceneIndex:
         self.ball_qpos = joint("ball").qposadr[0]
         self.ball_dof = joint("ball").dofadr[0]
         self.ball_body = model.body("ball").id
+        self.ball_geom = model.geom("ball").id
+        self.floor_geom = model.geom("floor").id
+        self.hand_bodies = frozenset(model.body(name).id for name in HAND_LINKS)
         self.catch_body = model.body("catch").id
         self.arm_act = np.array([model.actuator(f"tau_{n}").id for n in ARM_JOINTS])
         self.finger_act = np.array([model.actuator(f"pos_{n}").id for n in FINGER_JOINTS])

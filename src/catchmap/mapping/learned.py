@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
+from catchmap.arm.robot import Robot, model_hash
 from catchmap.errors import CatchmapError, MappingFileError
 from catchmap.files import write_atomic
-from catchmap.mapping import MappingSpec
-from catchmap.robot import Robot, model_hash
+from catchmap.mapping.spec import MappingSpec
 
 FORMAT = "catchmap-mapping"
 VERSION = 1
@@ -110,7 +110,7 @@ def load_mapping(path: str | Path, robot: Robot | None = None) -> LearnedMapping
 
 def default_mapping_path(profile: str) -> Path:
     """The learned mapping shipped with catchmap for a profile."""
-    return Path(str(resources.files("catchmap") / "data" / f"mapping_{profile}.json"))
+    return Path(str(resources.files("catchmap.mapping") / "data" / f"mapping_{profile}.json"))
 
 
 def load_default_mapping(robot: Robot) -> LearnedMapping:

@@ -1,0 +1,276 @@
+"""The direct-mapping catching controller at 1 kHz (the paper's method).
+
+``CatchController.step(time_s, ball, joints) -> Command`` is all a real-time loop calls
+(the :class:`catchmap.control.types.Controller` protocol). The ball state comes from
+whatever sees the ball (the simulation's truth, or cameras and an estimator); the controller
+does not know which.
+
+Phases: ``wait`` (no ball yet: hold the ready pose), ``track`` (from t0, when the ball is
+first available: the mapping with its start correction), ``follow`` (from the catch, when
+q_c,i reaches q_alpha: :class:`catchmap.control.phases.FollowThrough`), ``brake``
+(:class:`catchmap.control.phases.Brake`, when following is not possible or the mapping
+failed), ``hold`` (at rest). Every phase's reference is tracked by one computed-torque +
+PD law saturated at the limits (:class:`catchmap.control.servo.Servo`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from catchmap.arm.robot import HAND_OPEN, Q_READY, Robot
+from catchmap.control.hand import Hand
+from catchmap.control.phases import Brake, FollowThrough
+from catchmap.control.servo import Reference, Servo
+from catchmap.control.types import BallState, Command, JointState
+from catchmap.errors import MappingError
+from catchmap.mapping.learned import LearnedMapping
+from catchmap.mapping.mapping import Mapping
+from catchmap.mapping.start import start_correction
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Gains and hand timing.
+
+    Attributes:
+        kp: proportional gain per joint [N m/rad]. kd: derivative gain [N m s/rad].
+        fingers_open: finger angles while waiting and approaching [rad], proximal and
+            distal of each finger (a cup that the ball enters along the palm normal).
+        fingers_closed: finger angles that cage a held ball [rad]: the proximal links lean
+            in past upright and the distal ones close over it, so that the gaps between the
+            three fingers are narrower than the ball.
+        finger_speed: finger joint speed when closing [rad/s] (180° in 0.1 s).
+        close_lead_s: extra time before the predicted catch to start closing [s], on top
+            of the fingers' own closing time.
+        follow_decel: deceleration of the hand along the ball's line after the catch
+            [m/s²]: the hand travels on with the ball and slows it, rather than letting the
+            elbow's centripetal motion fling it out of the palm.
+        follow_jerk: jerk limit of that deceleration [m/s³].
+        brake_torque_fraction: share of each joint's torque limit the joint-space brake (when
+            the follow-through cannot be used) may plan with.
+        brake_jerk: jerk limit of the joint-space brake [rad/s³].
+        hand: False keeps the fingers open (an experiment without a hand).
+    """
+
+    kp: tuple[float, ...] = (2500.0, 2500.0, 900.0, 900.0)
+    kd: tuple[float, ...] = (100.0, 100.0, 40.0, 40.0)
+    fingers_open: tuple[float, ...] = HAND_OPEN
+    fingers_closed: tuple[float, ...] = (1.9, 0.6) * 3
+    finger_speed: float = np.pi / 0.1
+    close_lead_s: float = 0.0
+    follow_decel: float = 120.0
+    follow_jerk: float = 2.0e4
+    brake_torque_fraction: float = 0.8
+    brake_jerk: float = 2.0e5
+    hand: bool = True
+
+
+class CatchController:
+    """The controller: holds the state between cycles.
+
+    Args:
+        robot: the arm (its profile gives the limits).
+        learned: the learned mapping (α*, structure) for this arm and profile.
+        config: gains and hand timing.
+        use_fast: evaluate the mapping with generated C (else the reference).
+        q_ready: the waiting pose [rad].
+        dt_s: the control period [s].
+
+    Attributes (for inspection; evaluation reads only the commands): ``phase``, ``t0_s``
+    (motion start), ``t_catch_s``, ``t_rest_s``, ``failure``, ``alpha`` (this throw's
+    corrected coefficients).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        learned: LearnedMapping,
+        config: ControllerConfig = ControllerConfig(),
+        use_fast: bool = True,
+        q_ready: np.ndarray = Q_READY,
+        dt_s: float = 1e-3,
+    ) -> None:
+        learned.check_robot(robot)
+        self.robot, self.learned, self.config = robot, learned, config
+        self.mapping = Mapping(robot, learned.spec)
+        self.q_ready = np.asarray(q_ready, dtype=float)
+        self.dt_s = dt_s
+        self.servo = Servo(np.array(config.kp), np.array(config.kd), robot.tau_max)
+        self.hand = Hand(
+            config.fingers_open,
+            config.fingers_closed,
+            config.finger_speed,
+            config.close_lead_s,
+            config.hand,
+            dt_s,
+        )
+        self.fast = None
+        if use_fast:
+            from catchmap.mapping.fast import FastMapping
+
+            self.fast = FastMapping(self.mapping)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to waiting, before a new throw."""
+        self.phase = "wait"
+        self.t0_s = self.t_catch_s = self.t_rest_s = None
+        self.failure = ""
+        self.alpha = None
+        self.hand.reset()
+        self._s_prev = None
+        self._catch_fraction = None
+        self._q_warm = None
+        self._qdd_des = np.zeros(self.robot.nq)
+        self._last = None
+        self._phase_object = None
+        self._hold_q = self.q_ready.copy()
+
+    @property
+    def t_close_s(self) -> float | None:
+        """When the hand was told to close [s] (None: not yet)."""
+        return self.hand.t_close_s
+
+    def step(self, time_s: float, ball: BallState | None, joints: JointState) -> Command:
+        """One control cycle: the torque to apply now and the finger targets."""
+        command = self._step(time_s, ball, joints.q, joints.qd)
+        fraction, self._catch_fraction = self._catch_fraction, None
+        return replace(command, phase=self.phase, catch_fraction=fraction, failure=self.failure)
+
+    def _step(self, time_s, ball, q, qd) -> Command:
+        if self.phase == "wait" and ball is not None and ball.valid:
+            self._start(time_s, ball, q, qd)
+        if self.phase == "track":
+            if ball is None or not ball.valid:
+                # No new measurement: keep the last desired motion (a real system would
+                # predict; the estimator does that before the controller sees it).
+                return self._track_command(q, qd)
+            command = self._track(time_s, ball, q, qd)
+            if command is not None:
+                return command
+        if self.phase == "follow":
+            command = self._following(time_s, q, qd)
+            if command is not None:
+                return command
+        if self.phase == "brake":
+            return self._braking(time_s, q, qd)
+        return self._hold(q, qd)
+
+    # --- track: the direct mapping -------------------------------------------------------
+
+    def _start(self, time_s, ball, q, qd) -> None:
+        try:
+            state0 = self.mapping.motion(self.mapping.zero_alpha(), ball.p, ball.v, ball.a)
+        except MappingError as exc:
+            self._fail(q, qd, f"mapping: {exc}")
+            return
+        self.alpha = start_correction(
+            self.learned.alpha, state0.phi, state0.phi_d, q - state0.q_c, qd - state0.qd_c
+        )
+        self._q_warm = state0.q_map
+        if self.fast is not None:
+            self.fast.start(self.alpha, self._q_warm)
+        self.t0_s = time_s
+        self.phase = "track"
+
+    def _mapping_cycle(self, ball, q, qd):
+        """The mapping at this ball state: (q_d, q̇_d, τ_d, s, ṡ), or None if it failed."""
+        spec = self.mapping.spec
+        if self.fast is not None:
+            self.fast.cycle(ball.p, ball.v, ball.a)
+            if not self.fast.residual <= 1e-6:
+                self._fail(q, qd, f"mapping: residual {self.fast.residual:.1e} m")
+                return None
+            fast = self.fast
+            self._qdd_des = fast.qdd.copy()
+            s = fast.q_map[spec.elbow_slot] - spec.q_alpha
+            return fast.q, fast.qd, fast.tau, s, fast.qd_map[spec.elbow_slot]
+        try:
+            st = self.mapping.motion(self.alpha, ball.p, ball.v, ball.a, self._q_warm)
+        except MappingError as exc:
+            self._fail(q, qd, f"mapping: {exc}")
+            return None
+        self._q_warm = st.q_map
+        self._qdd_des = st.qdd
+        s = self._q_warm[spec.elbow_slot] - spec.q_alpha
+        return st.q, st.qd, st.tau, s, st.qd_c[spec.elbow]
+
+    def _track(self, time_s, ball, q, qd):
+        cycle = self._mapping_cycle(ball, q, qd)
+        if cycle is None:
+            return None
+        q_d, qd_d, tau_d, s, s_dot = cycle
+        self._last = (q_d.copy(), qd_d.copy(), tau_d.copy())
+        # Close the hand at the predicted catch time less the fingers' closing time.
+        if s_dot > 0:
+            self.hand.close_if_due(time_s, -s / s_dot)
+        s_prev, self._s_prev = self._s_prev, s
+        if s >= 0.0:
+            self.t_catch_s = time_s
+            # Where in the last period s crossed 0 (1 = now), for exact catch measurements.
+            self._catch_fraction = 1.0 if s_prev is None else float(-s_prev / (s - s_prev))
+            self._begin_follow(q, qd)
+            return None
+        return self._track_command(q, qd)
+
+    def _track_command(self, q, qd) -> Command:
+        q_d, qd_d, tau_d = self._last
+        tau = self.servo.torque(tau_d, q_d, qd_d, q, qd)
+        return Command(tau, self.hand.targets(), "track", q_d, qd_d)
+
+    # --- after the catch -----------------------------------------------------------------
+
+    def _begin_follow(self, q, qd) -> None:
+        cfg = self.config
+        follow = FollowThrough(
+            self.robot,
+            q,
+            qd,
+            self.mapping.spec.mapped,
+            cfg.follow_decel,
+            cfg.follow_jerk,
+            self.dt_s,
+        )
+        if follow.speed < 1e-3:
+            self._begin_brake(q, qd)
+            return
+        self._phase_object, self.phase = follow, "follow"
+
+    def _begin_brake(self, q, qd) -> None:
+        cfg = self.config
+        self._phase_object = Brake(
+            self.robot, q, qd, self._qdd_des, cfg.brake_torque_fraction, cfg.brake_jerk, self.dt_s
+        )
+        self.phase = "brake"
+
+    def _following(self, time_s, q, qd):
+        ref = self._phase_object.reference()
+        if ref is None:
+            self._begin_brake(q, qd)  # near a singularity or a limit: stop in joint space
+            return None
+        self._qdd_des = ref.qdd
+        return self._reference_command(time_s, ref, q, qd)
+
+    def _braking(self, time_s, q, qd) -> Command:
+        return self._reference_command(time_s, self._phase_object.reference(), q, qd)
+
+    def _reference_command(self, time_s, ref: Reference, q, qd) -> Command:
+        """Computed torque on a phase's reference; at the phase's end, rest begins."""
+        name = self._phase_object.name
+        if self._phase_object.finished:
+            self.phase, self.t_rest_s, self._hold_q = "hold", time_s, ref.q
+        tau_ff = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
+        tau = self.servo.torque(tau_ff, ref.q, ref.qd, q, qd)
+        return Command(tau, self.hand.targets(), name, ref.q, ref.qd)
+
+    def _hold(self, q, qd) -> Command:
+        zero = np.zeros(self.robot.nq)
+        tau = self.servo.torque(self.robot.gravity(q), self._hold_q, zero, q, qd)
+        return Command(tau, self.hand.targets(), self.phase, self._hold_q.copy(), zero)
+
+    def _fail(self, q, qd, why: str) -> None:
+        self.failure = why
+        self._qdd_des = np.zeros(self.robot.nq)
+        self._begin_brake(q, qd)

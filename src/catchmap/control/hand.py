@@ -1,0 +1,46 @@
+"""The hand's timing: open while the arm approaches, closing so as to finish at the catch."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class Hand:
+    """Finger position targets, moved at the fingers' speed toward the open or closed pose.
+
+    Args:
+        fingers_open, fingers_closed: the two poses [rad], shape (6,).
+        finger_speed: finger joint speed when closing [rad/s].
+        close_lead_s: extra time before the predicted catch to start closing [s].
+        enabled: False keeps the fingers open (an experiment without a hand).
+        dt_s: the control period [s].
+    """
+
+    def __init__(self, fingers_open, fingers_closed, finger_speed, close_lead_s, enabled, dt_s):
+        self.fingers_open = np.array(fingers_open, dtype=float)
+        self.fingers_closed = np.array(fingers_closed, dtype=float)
+        self.step_rad = finger_speed * dt_s
+        self.close_lead_s, self.enabled = close_lead_s, enabled
+        self.closing_time_s = float(
+            np.max(np.abs(np.subtract(fingers_closed, fingers_open))) / finger_speed
+        )
+        self.reset()
+
+    def reset(self) -> None:
+        """Open, before a new throw."""
+        self.t_close_s = None
+        self._target = self.fingers_open.copy()
+        self._goal = self._target.copy()
+
+    def close_if_due(self, time_s: float, time_to_catch_s: float) -> None:
+        """Start closing when the catch is due within the fingers' closing time (and lead)."""
+        if self.t_close_s is None and self.enabled:
+            if time_to_catch_s <= self.closing_time_s + self.close_lead_s:
+                self.t_close_s = time_s
+                self._goal = self.fingers_closed.copy()
+
+    def targets(self) -> np.ndarray:
+        """This cycle's finger targets [rad], one step nearer the goal pose."""
+        step = self.step_rad
+        self._target += np.clip(self._goal - self._target, -step, step)
+        return self._target.copy()

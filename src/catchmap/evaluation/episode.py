@@ -1,0 +1,166 @@
+"""One throw end to end: where the ball comes from, the closed loop in MuJoCo, the verdict.
+
+Success is physical (DESIGN §2): the hand closed, and the ball still held (touching the
+hand, not the floor) 0.5 s after the arm has braked to rest
+(:class:`catchmap.evaluation.monitor.Monitor`).
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from catchmap.arm.robot import Q_READY, Robot
+from catchmap.ball.flight import DEFAULT_BALL, BallParams, flight_states
+from catchmap.ball.throw import Throw
+from catchmap.control.types import Controller, JointState
+from catchmap.errors import MappingError, UnreachableThrow
+from catchmap.evaluation.monitor import Monitor
+from catchmap.evaluation.record import Log, ThrowRecord
+from catchmap.mapping.mapping import Mapping
+from catchmap.mapping.trace import catch_feasibility
+from catchmap.perception.pipeline import IdealVision, make_pipeline
+from catchmap.sim.simulation import Simulation
+
+
+@dataclass
+class Rig:
+    """What throws run on, built once and reused: the arm, the scene, the controller and
+    what it sees.
+
+    Attributes:
+        robot: the arm (limits for the measurements). sim: the MuJoCo scene.
+        controller: any :class:`catchmap.control.types.Controller`.
+        mapping: the mapping whose catching surface defines a throw's feasibility (an
+            analysis of the throw, not something the controller sees).
+        sensor: ``IdealVision`` or a ``VisionPipeline`` on ``sim``. vision: its mode.
+        ball: the ball's parameters.
+    """
+
+    robot: Robot
+    sim: Simulation
+    controller: Controller
+    mapping: Mapping
+    sensor: object
+    vision: str
+    ball: BallParams = DEFAULT_BALL
+
+
+def build_rig(
+    profile: str = "highspeed",
+    learned=None,
+    mapping_path=None,
+    config=None,
+    controller: Controller | None = None,
+    vision: str = "ideal",
+    vision_config=None,
+    estimator_config=None,
+    ball: BallParams = DEFAULT_BALL,
+) -> Rig:
+    """A rig for ``profile``.
+
+    Args:
+        learned: the learned mapping; else the one in ``mapping_path``; else the shipped one.
+        config: settings of the default controller, the direct mapping's
+            :class:`catchmap.control.direct.CatchController` (``hand=False``: no hand).
+        controller: another controller to run instead.
+        vision: ``ideal`` (the simulation's true ball state), ``stereo`` (cameras with
+            rasterized discs, triangulation, the estimator) or ``rendered`` (the same from
+            MuJoCo's rendered frames). vision_config, estimator_config: their settings.
+    """
+    from catchmap.control.direct import CatchController, ControllerConfig
+    from catchmap.mapping.learned import load_default_mapping, load_mapping
+
+    robot = Robot(profile)
+    if learned is None:
+        learned = load_mapping(mapping_path, robot) if mapping_path else load_default_mapping(robot)
+    if controller is None:
+        controller = CatchController(robot, learned, config or ControllerConfig())
+    sim = Simulation(profile, ball)
+    if vision == "ideal":
+        sensor = IdealVision(sim, ball)
+    else:
+        sensor = make_pipeline(sim, vision, vision_config, estimator_config, ball)
+    return Rig(robot, sim, controller, Mapping(robot, learned.spec), sensor, vision, ball)
+
+
+def _flown(throw: Throw, ball: BallParams) -> Throw:
+    """The flight the simulation flies. A recorded throw flies as the flight fitted to its
+    samples (its first sample may be missing, and the samples carry noise)."""
+    if throw.v_release is not None:
+        return throw
+    states = flight_states(throw, ball)
+    return Throw(states.t_s, states.p, throw.name, throw.p_aim, states.v[0])
+
+
+def run_throw(throw: Throw, rig: Rig | None = None, log: Log | None = None, **options):
+    """Simulate one throw against the rig's controller.
+
+    Args:
+        rig: reuse this rig (campaigns); else one is built from ``options`` (see
+            :func:`build_rig`: ``profile``, ``learned``, ``config``, ``controller``,
+            ``vision``, ...).
+        log: filled with the per-step history when given.
+
+    Returns:
+        the throw's :class:`ThrowRecord`.
+    """
+    rig = rig or build_rig(**options)
+    rig.controller.reset()
+    try:
+        throw = _flown(throw, rig.ball)
+        feasibility = catch_feasibility(rig.mapping, flight_states(throw, rig.ball), throw.name)
+    except (UnreachableThrow, MappingError):
+        return ThrowRecord.unreachable(throw.name, rig.robot.nq)
+    rig.sim.reset(Q_READY, throw)
+    # Each throw's image noise is its own, whatever worker or order runs it.
+    rig.sensor.reset(seed=zlib.crc32(throw.name.encode()))
+    monitor = _simulate(rig, throw, log)
+    success, reason = monitor.judge(float(np.max(feasibility.ratio)))
+    return _record(throw.name, success, reason, monitor, float(np.max(feasibility.ratio)))
+
+
+def _simulate(rig: Rig, throw: Throw, log: Log | None) -> Monitor:
+    """The closed loop at the scene's time step until the throw is over."""
+    sim, controller = rig.sim, rig.controller
+    monitor = Monitor(sim, rig.robot, estimate_errors=rig.vision != "ideal")
+    t_end = throw.t_s[-1] + 1.5
+    while sim.data.time < t_end:
+        t = float(sim.data.time)
+        q, qd = sim.arm_state()
+        ball = rig.sensor(t)
+        monitor.before_step(ball)
+        command = controller.step(t, ball, JointState(q, qd))
+        if log is not None:
+            log.append(t, q, command, sim.data.qpos)
+        sim.step(command.tau, command.q_fingers)
+        monitor.after_step(t, command, q, qd)
+        if monitor.done(t):
+            break
+    return monitor
+
+
+def _record(name, success, reason, monitor: Monitor, catch_ratio: float) -> ThrowRecord:
+    def num(x) -> float:
+        return float("nan") if x is None else float(x)
+
+    return ThrowRecord(
+        name=name,
+        success=success,
+        reason=reason,
+        t0_s=num(monitor.t0_s),
+        t_catch_s=num(monitor.t_catch_s),
+        pos_error_m=monitor.pos_err,
+        rel_speed_mps=monitor.rel_speed,
+        contact_speed_mps=monitor.contact_speed,
+        peak_tau_ratio=monitor.peak_tau.round(4).tolist(),
+        peak_qd_ratio=monitor.peak_qd.round(4).tolist(),
+        cost=float(np.mean(monitor.cost_terms)) if monitor.cost_terms else float("nan"),
+        tracking_error_rad=monitor.tracking,
+        catch_speed_ratio=catch_ratio,
+        joint_limit_margin_rad=float(monitor.margin),
+        est_pos_error_m=monitor.est_pos_err,
+        est_vel_error_mps=monitor.est_vel_err,
+    )

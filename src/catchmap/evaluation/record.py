@@ -1,0 +1,86 @@
+"""What is kept of a throw: its record (JSON-ready) and, on request, its per-step log."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ThrowRecord:
+    """What happened to one throw (JSON-ready).
+
+    Attributes:
+        name: the throw. success: caught and held. reason: why it missed ("" if caught):
+        ``unreachable``, ``infeasible`` (the catch needs more joint speed than the limits),
+        ``mapping`` (the mapping failed), ``hit before the catch`` (the ball struck the arm or
+        hand before the hand was there), ``bounced off`` (touched the hand, not kept),
+        ``dropped from the hand``, ``missed`` (never touched the hand).
+        t0_s, t_catch_s: motion start and catch times [s] (NaN if none).
+        pos_error_m, rel_speed_mps: hand-ball distance and relative speed at the catch,
+            interpolated to the instant s crossed 0 within the control period.
+        contact_speed_mps: ball speed relative to the catch point when it first touches the
+            hand (low for a velocity-matched catch, the impact speed otherwise).
+        peak_tau_ratio, peak_qd_ratio: peak |τ|/τ_max and |q̇|/ω_max per joint, commanded
+            and measured over the whole run.
+        cost: E of eq. 11 over t0..t_c, from the commanded torque and the measured speed.
+        tracking_error_rad: largest |q_d − q| over t0..t_c.
+        catch_speed_ratio: largest required |J⁻¹ṙ_o| / ω_max at the catch.
+        est_pos_error_m, est_vel_error_mps: the ball estimate's position and velocity
+            error at the catch (NaN with ideal vision).
+        joint_limit_margin_rad: smallest distance to a joint limit over the run (< 0 crossed).
+    """
+
+    name: str
+    success: bool
+    reason: str
+    t0_s: float
+    t_catch_s: float
+    pos_error_m: float
+    rel_speed_mps: float
+    contact_speed_mps: float
+    peak_tau_ratio: list
+    peak_qd_ratio: list
+    cost: float
+    tracking_error_rad: float
+    catch_speed_ratio: float
+    joint_limit_margin_rad: float
+    est_pos_error_m: float = float("nan")
+    est_vel_error_mps: float = float("nan")
+
+    @classmethod
+    def unreachable(cls, name: str, m: int) -> ThrowRecord:
+        """The record of a throw whose ball never reaches the catching surface."""
+        nan = float("nan")
+        return cls(name, False, "unreachable", *[nan] * 5, [nan] * m, [nan] * m, *[nan] * 4)
+
+
+@dataclass
+class Log:
+    """Per-step history of a run, for plots and pictures."""
+
+    t_s: list = field(default_factory=list)
+    q: list = field(default_factory=list)
+    q_des: list = field(default_factory=list)
+    tau: list = field(default_factory=list)
+    phase: list = field(default_factory=list)
+    qpos: list = field(default_factory=list)
+
+    def append(self, t_s: float, q: np.ndarray, command, qpos: np.ndarray) -> None:
+        """One step: time [s], measured joints [rad], the command, the scene's qpos."""
+        self.t_s.append(t_s)
+        self.q.append(q)
+        self.q_des.append(command.q_des)
+        self.tau.append(np.array(command.tau))
+        self.phase.append(command.phase)
+        self.qpos.append(qpos.copy())
+
+
+def record_dict(record: ThrowRecord) -> dict:
+    """A record as plain JSON values (NaN as None)."""
+    out = asdict(record)
+    for key, value in out.items():
+        if isinstance(value, float) and np.isnan(value):
+            out[key] = None
+    return out

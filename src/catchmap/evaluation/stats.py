@@ -1,0 +1,105 @@
+"""Campaign statistics: success rate with its Wilson interval, error percentiles, misses."""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from catchmap.evaluation.record import ThrowRecord
+
+
+@dataclass(frozen=True)
+class Summary:
+    """Monte Carlo figures over a set of throws (JSON-ready via :meth:`as_dict`)."""
+
+    n: int
+    success_rate: float
+    success_ci95: tuple[float, float]
+    miss_reasons: dict
+    pos_error_m: dict
+    rel_speed_mps: dict
+    contact_speed_mps: dict
+    estimate_pos_error_m: dict
+    estimate_vel_error_mps: dict
+    peak_tau_ratio_max: list
+    peak_qd_ratio_max: list
+    seconds: float
+    throws_per_second: float
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    def table(self) -> str:
+        """The summary as a small text table."""
+        lo, hi = self.success_ci95
+
+        def stats(d, unit, scale=1.0):
+            if d["median"] is None:
+                return "-"
+            return (
+                f"median {d['median'] * scale:.1f} {unit}, 95th pct {d['p95'] * scale:.1f} {unit}"
+            )
+
+        rows = [
+            ("throws", f"{self.n}"),
+            ("success", f"{self.success_rate:.1%}  (95% CI {lo:.1%} - {hi:.1%})"),
+            ("hand-ball error at catch", stats(self.pos_error_m, "mm", 1e3)),
+            ("relative speed at catch", stats(self.rel_speed_mps, "m/s")),
+            ("speed at first hand contact", stats(self.contact_speed_mps, "m/s")),
+            ("estimate error at catch", stats(self.estimate_pos_error_m, "mm", 1e3)),
+            ("estimate speed error at catch", stats(self.estimate_vel_error_mps, "m/s")),
+            (
+                "peak |tau|/tau_max per joint",
+                ", ".join(f"{v:.2f}" for v in self.peak_tau_ratio_max),
+            ),
+            ("peak |qd|/qd_max per joint", ", ".join(f"{v:.2f}" for v in self.peak_qd_ratio_max)),
+            ("misses", ", ".join(f"{k}: {v}" for k, v in self.miss_reasons.items()) or "none"),
+            ("throughput", f"{self.throws_per_second:.2f} throws/s ({self.seconds:.0f} s)"),
+        ]
+        width = max(len(k) for k, _ in rows)
+        return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95% confidence interval of a success rate (Wilson score)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z**2 / n
+    centre = (p + z**2 / (2 * n)) / denom
+    half = z * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / denom
+    return (float(max(0.0, centre - half)), float(min(1.0, centre + half)))
+
+
+def summarize(records: list[ThrowRecord], seconds: float) -> Summary:
+    """Success rate, its interval, error statistics and miss reasons."""
+
+    def stats(values):
+        v = np.array([x for x in values if np.isfinite(x)])
+        if len(v) == 0:
+            return {"median": None, "p95": None, "n": 0}
+        return {"median": float(np.median(v)), "p95": float(np.percentile(v, 95)), "n": len(v)}
+
+    caught = [r for r in records if r.success]
+    peaks = [r for r in records if np.all(np.isfinite(r.peak_tau_ratio))]
+    return Summary(
+        n=len(records),
+        success_rate=len(caught) / max(len(records), 1),
+        success_ci95=wilson_interval(len(caught), len(records)),
+        miss_reasons=dict(Counter(r.reason for r in records if not r.success)),
+        pos_error_m=stats(r.pos_error_m for r in records),
+        rel_speed_mps=stats(r.rel_speed_mps for r in records),
+        contact_speed_mps=stats(r.contact_speed_mps for r in records),
+        estimate_pos_error_m=stats(r.est_pos_error_m for r in records),
+        estimate_vel_error_mps=stats(r.est_vel_error_mps for r in records),
+        peak_tau_ratio_max=np.max([r.peak_tau_ratio for r in peaks], axis=0).round(3).tolist()
+        if peaks
+        else [],
+        peak_qd_ratio_max=np.max([r.peak_qd_ratio for r in peaks], axis=0).round(3).tolist()
+        if peaks
+        else [],
+        seconds=seconds,
+        throws_per_second=len(records) / seconds if seconds > 0 else float("nan"),
+    )

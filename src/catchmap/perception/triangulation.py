@@ -1,0 +1,44 @@
+"""Stereo triangulation: linear DLT, refined by Gauss-Newton on the reprojection error."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from catchmap.perception.camera import PinholeCamera
+
+
+def triangulate(cameras: list[PinholeCamera], uvs: list[np.ndarray], refine: int = 5):
+    """The world point seen at pixel coordinates ``uvs`` by ``cameras`` (two or more):
+    linear DLT, then Gauss-Newton on the reprojection error. Returns (point [m], RMS
+    reprojection error [px])."""
+    rows = []
+    for cam, uv in zip(cameras, uvs, strict=True):
+        rows.append(uv[0] * cam.P[2] - cam.P[0])
+        rows.append(uv[1] * cam.P[2] - cam.P[1])
+    _, _, vt = np.linalg.svd(np.array(rows))
+    X = vt[-1]
+    p = X[:3] / X[3]
+    for _ in range(refine):
+        residuals, jac = [], []
+        for cam, uv in zip(cameras, uvs, strict=True):
+            x = cam.R @ (p - cam.c)
+            proj = np.array([cam.cx + cam.f * x[0] / x[2], cam.cy + cam.f * x[1] / x[2]])
+            dproj_dx = cam.f / x[2] * np.array([[1, 0, -x[0] / x[2]], [0, 1, -x[1] / x[2]]])
+            residuals.append(proj - uv)
+            jac.append(dproj_dx @ cam.R)
+        r, J = np.concatenate(residuals), np.vstack(jac)
+        step = np.linalg.lstsq(J, -r, rcond=None)[0]
+        p = p + step
+        if np.linalg.norm(step) < 1e-12:
+            break
+    rms = float(
+        np.sqrt(
+            np.mean(
+                np.concatenate(
+                    [cam.project(p)[0] - uv for cam, uv in zip(cameras, uvs, strict=True)]
+                )
+                ** 2
+            )
+        )
+    )
+    return p, rms
