@@ -60,7 +60,7 @@ def test_controller_is_a_plain_object_a_loop_can_call():
     controller = CatchController(robot, load_default_mapping(robot))
     joints = JointState(Q_READY.copy(), np.zeros(4))
     command = controller.step(0.0, None, joints)
-    assert command.phase == "wait" and command.tau.shape == (4,)
+    assert command.phase == "wait" and command.tau.shape == (4,) and not command.started
     np.testing.assert_allclose(command.tau, robot.gravity(Q_READY), atol=1e-9)
     lost = BallState(0.001, np.full(3, np.nan), np.full(3, np.nan), np.full(3, np.nan), False)
     assert controller.step(0.001, lost, joints).phase == "wait"
@@ -68,7 +68,8 @@ def test_controller_is_a_plain_object_a_loop_can_call():
     v = throw.v_release
     ball = BallState(0.002, throw.p_world[0], v, acceleration(v))
     command = controller.step(0.002, ball, joints)
-    assert command.phase == "track" and controller.t0_s == 0.002
+    assert command.phase == "track" and controller.t0_s == 0.002 and command.started
+    assert command.catch_fraction is None and command.failure == ""
     # Start continuity: the first desired state is the arm's own.
     np.testing.assert_allclose(command.q_des, Q_READY, atol=1e-9)
     np.testing.assert_allclose(command.qd_des, 0.0, atol=1e-9)

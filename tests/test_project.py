@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,3 +60,105 @@ def test_ruff_really_applies_the_configured_rules(tmp_path):
     )
     for code in ("I001", "F401", "NPY002"):
         assert code in result.stdout, result.stdout
+
+
+SRC = ROOT / "src" / "catchmap"
+MAX_FUNCTION_LINES = 60
+STAGES = ("arm", "ball", "perception", "mapping", "control", "learning", "sim", "evaluation")
+
+
+def _functions():
+    import ast
+
+    for path in sorted(SRC.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                yield path, node
+
+
+def _length_without_docstring(node) -> int:
+    import ast
+
+    first = min([d.lineno for d in node.decorator_list] + [node.lineno])
+    length = node.end_lineno - first + 1
+    head = node.body[0]
+    if isinstance(head, ast.Expr) and isinstance(head.value, ast.Constant):
+        if isinstance(head.value.value, str):
+            length -= head.end_lineno - head.lineno + 1
+    return length
+
+
+def test_no_function_is_longer_than_sixty_lines():
+    long = [
+        f"{path.relative_to(SRC)}:{node.lineno} {node.name} ({n} lines)"
+        for path, node in _functions()
+        if (n := _length_without_docstring(node)) > MAX_FUNCTION_LINES
+    ]
+    assert not long, long
+
+
+def test_the_length_check_counts_a_long_function(tmp_path):
+    import ast
+
+    body = "\n".join(f"    x{k} = {k}" for k in range(61))
+    node = ast.parse(f'def f():\n    """Doc\n    string."""\n{body}\n').body[0]
+    assert _length_without_docstring(node) == 62
+
+
+def test_one_subpackage_per_stage():
+    for stage in (*STAGES, "outputs"):
+        assert (SRC / stage / "__init__.py").is_file(), stage
+
+
+def _imported_stages(path: Path) -> set[str]:
+    import ast
+
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        names = []
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names = [node.module]
+        elif isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        for name in names:
+            parts = name.split(".")
+            if parts[0] == "catchmap" and len(parts) > 1:
+                found.add(parts[1])
+    return found
+
+
+def test_the_realtime_path_does_not_import_offline_work():
+    # What runs at 1 kHz (perception, mapping, control) and what it stands on (arm, ball)
+    # must not depend on learning, campaigns or outputs; only perception forms images of
+    # the simulated scene.
+    offline = {"learning", "evaluation", "outputs"}
+    allowed_sim = {"perception"}
+    for stage in ("arm", "ball", "perception", "mapping", "control"):
+        for path in (SRC / stage).rglob("*.py"):
+            imported = _imported_stages(path)
+            assert not imported & offline, (path, imported & offline)
+            if stage not in allowed_sim:
+                assert "sim" not in imported, path
+
+
+def test_import_catchmap_is_cheap_and_gives_the_core_nouns():
+    code = (
+        "import sys, catchmap\n"
+        "heavy = [m for m in ('mujoco', 'pinocchio', 'casadi') if m in sys.modules]\n"
+        "assert not heavy, heavy\n"
+        "for name in catchmap.__all__: getattr(catchmap, name)\n"
+        "from catchmap import Controller, CatchController, HoldPose\n"
+        "assert issubclass(CatchController, Controller) and issubclass(HoldPose, Controller)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+
+
+def test_the_readme_controller_example_runs_through_the_protocol():
+    readme = (ROOT / "README.md").read_text()
+    (example,) = re.findall(r"```python\n(.*?)\n```", readme, re.S)
+    namespace: dict = {}
+    exec(compile(example, "README example", "exec"), namespace)
+    record = namespace["record"]
+    assert not record.success and record.reason == "missed"
+    assert np.isnan(record.t_catch_s)

@@ -6,31 +6,49 @@ import argparse
 import sys
 from pathlib import Path
 
+from catchmap.arm.profiles import DEFAULT_PROFILE, PROFILES
 from catchmap.errors import CatchmapError
 from catchmap.files import make_folder, write_json
 from catchmap.perception.pipeline import VISION_MODES
 
 
 def _parser() -> argparse.ArgumentParser:
-    from catchmap.arm.profiles import DEFAULT_PROFILE, PROFILES
-
     parser = argparse.ArgumentParser(
         prog="catchmap",
         description="Robotic catching by a direct mapping from vision to joint commands.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
+    for add in (
+        _add_demo,
+        _add_eval,
+        _add_mocap,
+        _add_throws,
+        _add_learn,
+        _add_figure2,
+        _add_scene,
+    ):
+        add(sub)
+    return parser
 
-    demo = sub.add_parser("demo", help="catch a default throw in simulation, with plots")
-    demo.add_argument("--out", type=Path, default=Path("catchmap-demo"), help="output folder")
-    demo.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
-    demo.add_argument("--seed", type=int, default=0, help="seed of the throw")
-    demo.add_argument(
+
+def _add_vision(parser) -> None:
+    parser.add_argument(
         "--vision",
         choices=VISION_MODES,
         default="stereo",
         help="what the controller sees (default: stereo cameras + estimator)",
     )
 
+
+def _add_demo(sub) -> None:
+    demo = sub.add_parser("demo", help="catch a default throw in simulation, with plots")
+    demo.add_argument("--out", type=Path, default=Path("catchmap-demo"), help="output folder")
+    demo.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
+    demo.add_argument("--seed", type=int, default=0, help="seed of the throw")
+    _add_vision(demo)
+
+
+def _add_eval(sub) -> None:
     ev = sub.add_parser("eval", help="Monte Carlo catching over generated or recorded throws")
     ev.add_argument("--n", type=int, default=100, help="number of generated throws")
     ev.add_argument("--seed", type=int, default=2, help="seed of the generated throws")
@@ -39,12 +57,7 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--mapping", type=Path, help="mapping file (default: the shipped one)")
     ev.add_argument("--json", type=Path, help="write the summary and every throw's record here")
     ev.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
-    ev.add_argument(
-        "--vision",
-        choices=VISION_MODES,
-        default="stereo",
-        help="what the controller sees (default: stereo cameras + estimator)",
-    )
+    _add_vision(ev)
     ev.add_argument(
         "--pixel-noise",
         type=float,
@@ -54,6 +67,8 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--latency", type=float, default=0.002, help="vision latency [s]")
     ev.add_argument("--frame-loss", type=float, default=0.0, help="probability of a lost frame")
 
+
+def _add_mocap(sub) -> None:
     mocap = sub.add_parser("mocap", help="real recorded throws: flights from Qualisys TSV files")
     mocap.add_argument("paths", type=Path, nargs="+", help="Qualisys .tsv files")
     mocap.add_argument("--out", type=Path, required=True, help="output folder")
@@ -66,11 +81,15 @@ def _parser() -> argparse.ArgumentParser:
         help="world point the placed flights pass 0.15 s before their end [m]",
     )
 
+
+def _add_throws(sub) -> None:
     throws = sub.add_parser("throws", help="write seeded throws of the paper scenario as CSV")
     throws.add_argument("--n", type=int, default=10, help="number of throws")
     throws.add_argument("--seed", type=int, default=0)
     throws.add_argument("--out", type=Path, required=True, help="output folder")
 
+
+def _add_learn(sub) -> None:
     learn = sub.add_parser("learn", help="learn the mapping's free coefficients (eq. 11)")
     learn.add_argument("--throws", type=Path, help="throw file or folder (default: generated)")
     learn.add_argument("--n", type=int, default=100, help="number of generated training throws")
@@ -81,16 +100,19 @@ def _parser() -> argparse.ArgumentParser:
     learn.add_argument("--out", type=Path, default=Path("mapping.json"), help="mapping file")
     learn.add_argument("--json", type=Path, help="write the summary as JSON here")
 
+
+def _add_figure2(sub) -> None:
     fig2 = sub.add_parser("figure2", help="reproduce Fig. 2: the elbow, optimized vs not")
     fig2.add_argument("--out", type=Path, default=Path("catchmap-figures"), help="output folder")
     fig2.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
     fig2.add_argument("--seed", type=int, default=0, help="seed of the throw")
     fig2.add_argument("--mapping", type=Path, help="mapping file (default: the shipped one)")
 
+
+def _add_scene(sub) -> None:
     scene = sub.add_parser("scene", help="write the MuJoCo scene as MJCF XML")
     scene.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
     scene.add_argument("--out", type=Path, required=True, help="output .xml file")
-    return parser
 
 
 def _demo(args: argparse.Namespace) -> None:

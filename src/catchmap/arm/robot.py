@@ -94,7 +94,7 @@ class Robot:
         return self.data.oMf[self.catch_frame].translation.copy()
 
     def catch_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Linear Jacobian ∂l/∂q of the catch point in the world frame [m/rad], shape (3, 4)."""
+        """Linear Jacobian ∂l/∂q of the catch point in the world frame [m/rad], shape (3, nq)."""
         J = pin.computeFrameJacobian(
             self.model, self.data, q, self.catch_frame, pin.LOCAL_WORLD_ALIGNED
         )
@@ -109,16 +109,16 @@ class Robot:
         return acc.linear.copy()
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        """Joint torque M(q) q̈ + C(q, q̇) q̇ + g(q) (eq. 12, armature included) [N m], (4,)."""
+        """Joint torque M(q) q̈ + C(q, q̇) q̇ + g(q) (eq. 12, armature included) [N m], (nq,)."""
         return pin.rnea(self.model, self.data, q, qd, qdd).copy()
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """Joint-space inertia M(q), armature included, in [kg m²], shape (4, 4)."""
+        """Joint-space inertia M(q), armature included, in [kg m²], shape (nq, nq)."""
         M = pin.crba(self.model, self.data, q)
         return np.triu(M) + np.triu(M, 1).T
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
-        """Gravity torque g(q) in [N m], shape (4,)."""
+        """Gravity torque g(q) in [N m], shape (nq,)."""
         return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
 
     def within_joint_limits(self, q: np.ndarray) -> bool:

@@ -56,65 +56,8 @@ def read_throw(path: str | os.PathLike[str]) -> Throw:
     """
     path = Path(path)
     lines = _read_lines(path)
-
-    p_aim: np.ndarray | None = None
-    i = 0
-    while i < len(lines) and (not lines[i].strip() or lines[i].lstrip().startswith("#")):
-        match = _AIM.match(lines[i].strip())
-        if match:
-            p_aim = _parse_aim(path, i + 1, match.group(1))
-        i += 1
-    if i == len(lines):
-        if any(line.strip() for line in lines):
-            raise _error(path, None, "has comments but no header; add the line 't,x,y,z'")
-        raise _error(
-            path, None, "is empty; a throw file is a header 't,x,y,z' then one row per sample"
-        )
-    _check_header(path, i + 1, lines[i])
-
-    t_s: list[float] = []
-    p_world: list[tuple[float, float, float]] = []
-    t_prev_text = ""
-    blank_at: int | None = None
-    for number, line in enumerate(lines[i + 1 :], start=i + 2):
-        if not line.strip():
-            blank_at = blank_at or number
-            continue
-        if blank_at is not None:
-            raise _error(path, blank_at, f"blank line between samples; remove it ({_MISSING_HINT})")
-        if line.lstrip().startswith("#"):
-            raise _error(path, number, "comments ('#') are allowed only before the header")
-        cells = [cell.strip() for cell in line.split(",")]
-        if len(cells) < len(HEADER):
-            raise _error(
-                path,
-                number,
-                f"{len(cells)} cell(s) but a row needs at least 4 (t,x,y,z); {_MISSING_HINT}",
-            )
-        if not cells[0]:
-            raise _error(
-                path,
-                number,
-                f"the time cell is empty; every row needs its time in [s] ({_MISSING_HINT})",
-            )
-        t = _parse_cell(path, number, "t", cells[0])
-        if t_s and not t > t_s[-1]:
-            raise _error(
-                path,
-                number,
-                f"time {cells[0]} is not after the previous sample's {t_prev_text}; "
-                "samples must be in strictly increasing time order",
-            )
-        xyz = [
-            _parse_cell(path, number, name, cell) if cell else math.nan
-            for name, cell in zip(HEADER[1:], cells[1:4], strict=True)
-        ]
-        if any(math.isnan(v) for v in xyz):
-            xyz = [math.nan] * 3
-        t_s.append(t)
-        p_world.append((xyz[0], xyz[1], xyz[2]))
-        t_prev_text = cells[0]
-
+    header, p_aim = _preamble(path, lines)
+    t_s, p_world = _samples(path, lines, header)
     n_valid = sum(not math.isnan(p[0]) for p in p_world)
     if n_valid < MIN_SAMPLES:
         raise _error(
@@ -129,6 +72,83 @@ def read_throw(path: str | os.PathLike[str]) -> Throw:
         name=path.stem,
         p_aim=p_aim,
     )
+
+
+def _preamble(path: Path, lines: list[str]) -> tuple[int, np.ndarray | None]:
+    """The header's index (checked), and the aim point of an ``# aim:`` comment above it."""
+    p_aim: np.ndarray | None = None
+    i = 0
+    while i < len(lines) and (not lines[i].strip() or lines[i].lstrip().startswith("#")):
+        match = _AIM.match(lines[i].strip())
+        if match:
+            p_aim = _parse_aim(path, i + 1, match.group(1))
+        i += 1
+    if i == len(lines):
+        if any(line.strip() for line in lines):
+            raise _error(path, None, "has comments but no header; add the line 't,x,y,z'")
+        raise _error(
+            path, None, "is empty; a throw file is a header 't,x,y,z' then one row per sample"
+        )
+    _check_header(path, i + 1, lines[i])
+    return i, p_aim
+
+
+def _samples(path: Path, lines: list[str], header: int):
+    """The rows after the header: times [s] and positions [m] (NaN for missing samples)."""
+    t_s: list[float] = []
+    p_world: list[tuple[float, float, float]] = []
+    t_prev_text = ""
+    blank_at: int | None = None
+    for number, line in enumerate(lines[header + 1 :], start=header + 2):
+        if not line.strip():
+            blank_at = blank_at or number
+            continue
+        if blank_at is not None:
+            raise _error(path, blank_at, f"blank line between samples; remove it ({_MISSING_HINT})")
+        cells = _cells(path, number, line)
+        t = _parse_cell(path, number, "t", cells[0])
+        if t_s and not t > t_s[-1]:
+            raise _error(
+                path,
+                number,
+                f"time {cells[0]} is not after the previous sample's {t_prev_text}; "
+                "samples must be in strictly increasing time order",
+            )
+        t_s.append(t)
+        p_world.append(_position(path, number, cells))
+        t_prev_text = cells[0]
+    return t_s, p_world
+
+
+def _cells(path: Path, number: int, line: str) -> list[str]:
+    """The cells of one sample row, with at least a time and three coordinates."""
+    if line.lstrip().startswith("#"):
+        raise _error(path, number, "comments ('#') are allowed only before the header")
+    cells = [cell.strip() for cell in line.split(",")]
+    if len(cells) < len(HEADER):
+        raise _error(
+            path,
+            number,
+            f"{len(cells)} cell(s) but a row needs at least 4 (t,x,y,z); {_MISSING_HINT}",
+        )
+    if not cells[0]:
+        raise _error(
+            path,
+            number,
+            f"the time cell is empty; every row needs its time in [s] ({_MISSING_HINT})",
+        )
+    return cells
+
+
+def _position(path: Path, number: int, cells: list[str]) -> tuple[float, float, float]:
+    """A row's position [m], NaN where the sample is missing."""
+    xyz = [
+        _parse_cell(path, number, name, cell) if cell else math.nan
+        for name, cell in zip(HEADER[1:], cells[1:4], strict=True)
+    ]
+    if any(math.isnan(v) for v in xyz):
+        xyz = [math.nan] * 3
+    return (xyz[0], xyz[1], xyz[2])
 
 
 def read_throws(path: str | os.PathLike[str]) -> list[Throw]:

@@ -135,9 +135,16 @@ class CatchController:
 
     def step(self, time_s: float, ball: BallState | None, joints: JointState) -> Command:
         """One control cycle: the torque to apply now and the finger targets."""
+        started = self.t0_s is None
         command = self._step(time_s, ball, joints.q, joints.qd)
         fraction, self._catch_fraction = self._catch_fraction, None
-        return replace(command, phase=self.phase, catch_fraction=fraction, failure=self.failure)
+        return replace(
+            command,
+            phase=self.phase,
+            started=started and self.t0_s is not None,
+            catch_fraction=fraction,
+            failure=self.failure,
+        )
 
     def _step(self, time_s, ball, q, qd) -> Command:
         if self.phase == "wait" and ball is not None and ball.valid:

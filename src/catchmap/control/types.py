@@ -47,6 +47,8 @@ class Command:
         phase: the controller's phase after this cycle (``wait``, ``track``, ``follow``,
             ``brake``, ``hold``; a controller may name its own).
         q_des, qd_des: the reference the torque tracks [rad], [rad/s], shape (m,).
+        started: True on the one cycle where the controller takes the ball and starts its
+            motion (the motion start t0).
         catch_fraction: set on the one cycle where the controller declares the catch: where
             within the last control period it happened (1 = now) [-]; else None.
         failure: why the controller gave up on the catch ("" while it has not).
@@ -57,6 +59,7 @@ class Command:
     phase: str
     q_des: np.ndarray
     qd_des: np.ndarray
+    started: bool = False
     catch_fraction: float | None = None
     failure: str = ""
 

@@ -84,7 +84,7 @@ class Monitor:
         self._contacts()
 
     def _events(self, t: float, command: Command) -> None:
-        if self.t0_s is None and command.phase == "track":
+        if self.t0_s is None and command.started:
             self.t0_s = t
         if self.t_rest_s is None and command.phase == "hold":
             self.t_rest_s = t

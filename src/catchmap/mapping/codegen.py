@@ -1,6 +1,6 @@
 """The mapping's control cycle as CasADi expressions, generated as C, compiled and cached.
 
-The symbolic mapping is the same mathematics as :class:`catchmap.mapping.Mapping`, built
+The symbolic mapping is the same mathematics as :class:`catchmap.mapping.mapping.Mapping`, built
 from the same Pinocchio model (``catchmap.arm.symbolic``). Newton's method for ``l_c^{-1}`` is
 unrolled a fixed number of steps from the previous cycle's solution (CasADi generates no
 code for ``rootfinder``); the residual is an output, for the controller to check.

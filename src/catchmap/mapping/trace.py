@@ -43,7 +43,7 @@ def trace_throw(mapping: Mapping, states: FlightStates, name: str = "", fast=Non
     """Solve q_c along a throw until the ball crosses the catching surface.
 
     The first sample is solved by continuation from the catching surface, each next one by
-    Newton from the previous solution (with ``fast``, a :class:`catchmap.fast.FastTrace`
+    Newton from the previous solution (with ``fast``, a :class:`catchmap.mapping.fast.FastTrace`
     of the same mapping, in compiled code; a residual above 1e-9 m falls back to the
     reference).
 

@@ -68,7 +68,7 @@ class StereoVision:
     """The two cameras of the scene looking at the simulated ball.
 
     Args:
-        sim: the :class:`catchmap.sim.Simulation`.
+        sim: the :class:`catchmap.sim.simulation.Simulation`.
         config: the vision system. mode: ``stereo`` (fast rasterized disc) or ``rendered``
         (MuJoCo segmentation frames). cameras: camera names in the scene.
     """

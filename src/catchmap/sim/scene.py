@@ -88,7 +88,6 @@ def build_spec(
     cameras: tuple[CameraPlacement, ...] = VISION_CAMERAS,
 ) -> mujoco.MjSpec:
     """The catching scene as an editable MuJoCo spec (compile it, or write its XML)."""
-    prof = get_profile(profile)
     spec = mujoco.MjSpec.from_file(str(URDF_PATH))
     spec.modelname = "catchmap_scene"
     # MuJoCo's URDF import discards "visual" elements by default, which would drop the
@@ -98,7 +97,18 @@ def build_spec(
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
+    _add_looks(spec)
+    _add_ground(spec)
+    _style_robot_geoms(spec)
+    _add_actuators(spec, get_profile(profile))
+    _add_ball(spec, ball)
+    _add_cameras(spec, (*cameras, *VIEW_CAMERAS))
+    _add_keyframes(spec)
+    return spec
 
+
+def _add_looks(spec: mujoco.MjSpec) -> None:
+    """Lights' colours, sky, floor texture and the materials of floor, arm, hand and ball."""
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
     spec.add_texture(
@@ -124,6 +134,9 @@ def build_spec(
     spec.add_material(name="hand", rgba=[0.25, 0.25, 0.28, 1.0])
     spec.add_material(name="ball", rgba=[0.9, 0.35, 0.1, 1.0])
 
+
+def _add_ground(spec: mujoco.MjSpec) -> None:
+    """The sun, the floor and the pedestal the arm's base plate stands on."""
     world = spec.worldbody
     world.add_light(name="sun", pos=[1.0, -1.0, 4.0], dir=[0.0, 0.3, -1.0], castshadow=False)
     world.add_geom(
@@ -145,6 +158,9 @@ def build_spec(
     )
     spec.body("base_link").pos = [0.0, 0.0, PEDESTAL_HEIGHT_M]
 
+
+def _style_robot_geoms(spec: mujoco.MjSpec) -> None:
+    """Collision bits, materials and friction of every geom of the arm and hand."""
     hand_bodies = set(HAND_LINKS)
     for geom in spec.geoms:
         if geom.name in ("floor", "pedestal"):
@@ -153,6 +169,10 @@ def build_spec(
         geom.material = "hand" if geom.parent.name in hand_bodies else "arm"
         geom.friction = [1.0, 0.02, 0.002]
 
+
+def _add_actuators(spec: mujoco.MjSpec, prof) -> None:
+    """Torque motors on the arm's joints (the profile's limits and armature), position
+    servos on the fingers."""
     for name, armature, tau_max in zip(ARM_JOINTS, prof.armature, prof.tau_max, strict=True):
         joint = spec.joint(name)
         joint.armature = armature
@@ -175,6 +195,10 @@ def build_spec(
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = [-FINGER_FORCE_MAX, FINGER_FORCE_MAX]
 
+
+def _add_ball(spec: mujoco.MjSpec, ball: BallParams) -> None:
+    """The free ball."""
+    world = spec.worldbody
     # The URDF's compiler settings take inertia from <inertial> only, so give it explicitly:
     # a thin-walled rubber ball, I = 2/3 m r^2.
     ball_inertia = 2.0 / 3.0 * ball.mass * ball.radius**2
@@ -200,14 +224,19 @@ def build_spec(
         solref=[0.005, BALL_DAMPING_RATIO],
     )
 
-    for cam in (*cameras, *VIEW_CAMERAS):
-        world.add_camera(
+
+def _add_cameras(spec: mujoco.MjSpec, cameras: tuple[CameraPlacement, ...]) -> None:
+    for cam in cameras:
+        spec.worldbody.add_camera(
             name=cam.name,
             pos=list(cam.pos),
             quat=list(_quat_from_xyaxes(look_at_xyaxes(np.array(cam.pos), np.array(cam.target)))),
             fovy=cam.fovy,
         )
 
+
+def _add_keyframes(spec: mujoco.MjSpec) -> None:
+    """``home`` and ``ready`` poses of the arm, the hand straight, the ball at rest."""
     n_fingers = len(FINGER_JOINTS)
     ball_rest = [3.0, 0.0, 1.6, 1.0, 0.0, 0.0, 0.0]
     for key_name, q_arm in (("home", Q_HOME), ("ready", Q_READY)):
@@ -216,7 +245,6 @@ def build_spec(
             qpos=[*q_arm[:2], *q_arm[2:], *[0.0] * n_fingers, *ball_rest],
             ctrl=[0.0] * (len(ARM_JOINTS) + n_fingers),
         )
-    return spec
 
 
 def build_model(profile: str = "highspeed", ball: BallParams = DEFAULT_BALL) -> mujoco.MjModel:
