@@ -192,7 +192,7 @@ class CatchController:
                 return None
             fast = self.fast
             self._qdd_des = fast.qdd.copy()
-            s = fast.q_map[spec.elbow_slot] - spec.q_alpha
+            s = self.mapping.s(fast.q_map)
             return fast.q, fast.qd, fast.tau, s, fast.qd_map[spec.elbow_slot]
         try:
             st = self.mapping.motion(self.alpha, ball.p, ball.v, ball.a, self._q_warm)
@@ -201,7 +201,7 @@ class CatchController:
             return None
         self._q_warm = st.q_map
         self._qdd_des = st.qdd
-        s = self._q_warm[spec.elbow_slot] - spec.q_alpha
+        s = self.mapping.s(self._q_warm)
         return st.q, st.qd, st.tau, s, st.qd_c[spec.elbow]
 
     def _track(self, time_s, ball, q, qd):
