@@ -4,13 +4,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from catchmap.ball.flight import (
-    DEFAULT_BALL,
-    BallParams,
-    acceleration,
-    crossing_of_plane_x,
-    integrate_flight,
-)
+from catchmap.ball.flight import acceleration, crossing_of_plane_x, integrate_flight
+from catchmap.ball.params import DEFAULT_BALL, BallParams
 from catchmap.ball.scenarios import DEFAULT_SCENARIO, aim_velocity, generate_throws
 from catchmap.errors import InvalidParameter, UnreachableThrow
 

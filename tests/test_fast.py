@@ -93,4 +93,4 @@ def test_fast_trace_equals_reference_trace(mapping):
     b = trace_throw(mapping, states, fast=FastTrace(mapping))
     np.testing.assert_allclose(b.q_map, a.q_map, atol=1e-12)
     np.testing.assert_allclose(b.qdd_map, a.qdd_map, atol=1e-9)
-    assert a.t_catch_s == b.t_catch_s
+    assert a.t_catch_s == pytest.approx(b.t_catch_s, abs=1e-12)

@@ -29,9 +29,15 @@ def test_reader_finds_the_unlabelled_ball_in_metres():
 def test_the_throw_is_cut_as_one_free_flight():
     (flight,) = flights_in(DATA)
     assert 0.5 < flight.t_s[-1] < 0.9
-    # It is a free flight: a fit through the drag model follows the samples within mm.
+    # Replayed as given: the flight's states pass through every valid sample, unrefitted.
     states = flight_states(flight)
-    assert states.fit_rms_m < 0.005
+    valid = np.all(np.isfinite(flight.p_world), axis=1)
+    on_grid = np.isin(np.round(states.t_s, 9), np.round(flight.t_s[valid], 9))
+    assert on_grid.sum() >= 2
+    for k in np.flatnonzero(on_grid):
+        j = int(np.argmin(np.abs(flight.t_s - states.t_s[k])))
+        np.testing.assert_allclose(states.p[k], flight.p_world[j], atol=1e-9)
+    assert 2.0 < np.median(np.linalg.norm(states.v, axis=1)) < 10.0
 
 
 def test_estimator_predicts_a_real_flight_100_ms_ahead():

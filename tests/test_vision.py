@@ -1,10 +1,12 @@
 """Cameras, centroids, triangulation and the ball estimator."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from catchmap.ball.flight import flight_states
-from catchmap.ball.scenarios import generate_throws
+from catchmap.ball.scenarios import SCENARIOS, generate_throws
 from catchmap.perception.estimator import BallEstimator, EstimatorConfig
 from catchmap.perception.stereo import StereoVision, VisionConfig
 from catchmap.perception.triangulation import triangulate
@@ -95,7 +97,9 @@ def _feed(estimator, states, every=1, lose=(), noise=0.0, rng=None):
 
 
 def test_estimator_converges_on_a_noise_free_throw():
-    states = flight_states(generate_throws(1, seed=4)[0])
+    # The estimator's own model: a ball exactly as nominal.
+    exact = replace(SCENARIOS["paper"], mismatch=(0.0, 0.0, 0.0))
+    states = flight_states(generate_throws(1, seed=4, scenario=exact)[0])
     estimator = BallEstimator(EstimatorConfig(meas_sigma_m=1e-4, accel_sigma=0.01))
     errors = _feed(estimator, states)
     assert estimator.confirmed and estimator.t_confirmed < 0.05

@@ -40,6 +40,16 @@ def _add_vision(parser) -> None:
     )
 
 
+def _add_scenario(parser) -> None:
+    from catchmap.ball.scenarios import SCENARIOS
+
+    parser.add_argument(
+        "--scenario",
+        choices=list(SCENARIOS),
+        help="family of generated throws (default: paper, the paper's throws)",
+    )
+
+
 def _add_demo(sub) -> None:
     demo = sub.add_parser("demo", help="catch a default throw in simulation, with plots")
     demo.add_argument("--out", type=Path, default=Path("catchmap-demo"), help="output folder")
@@ -54,6 +64,8 @@ def _add_eval(sub) -> None:
     ev.add_argument("--seed", type=int, default=2, help="seed of the generated throws")
     ev.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
     ev.add_argument("--throws", type=Path, help="throw file or folder instead of generated ones")
+    _add_scenario(ev)
+    ev.add_argument("--trace", type=Path, help="write each throw's simulated ball here (CSV)")
     ev.add_argument("--mapping", type=Path, help="mapping file (default: the shipped one)")
     ev.add_argument("--json", type=Path, help="write the summary and every throw's record here")
     ev.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
@@ -83,7 +95,8 @@ def _add_mocap(sub) -> None:
 
 
 def _add_throws(sub) -> None:
-    throws = sub.add_parser("throws", help="write seeded throws of the paper scenario as CSV")
+    throws = sub.add_parser("throws", help="write seeded throws of a family as CSV files")
+    _add_scenario(throws)
     throws.add_argument("--n", type=int, default=10, help="number of throws")
     throws.add_argument("--seed", type=int, default=0)
     throws.add_argument("--out", type=Path, required=True, help="output folder")
@@ -128,6 +141,8 @@ def _eval(args: argparse.Namespace) -> None:
     from catchmap.evaluation.record import record_dict
 
     if args.throws is not None:
+        if args.scenario is not None:
+            raise CatchmapError("--scenario generates throws; it means nothing with --throws")
         from catchmap.ball.throw_file import read_throws
 
         throws = read_throws(args.throws)
@@ -136,7 +151,9 @@ def _eval(args: argparse.Namespace) -> None:
             raise CatchmapError(f"--n must be at least 1, got {args.n}")
         from catchmap.ball.scenarios import generate_throws
 
-        throws = generate_throws(args.n, seed=args.seed)
+        throws = generate_throws(args.n, seed=args.seed, scenario=args.scenario or "paper")
+    if args.trace is not None:
+        make_folder(args.trace)
     if args.mapping is not None:
         from catchmap.arm.robot import Robot
         from catchmap.mapping.learned import load_mapping
@@ -156,13 +173,16 @@ def _eval(args: argparse.Namespace) -> None:
         progress=True,
         vision=args.vision,
         vision_config=vision_config,
+        trace_dir=args.trace,
     )
-    print(f"profile {args.profile}, vision {args.vision}, {len(throws)} throws")
+    source = args.throws or f"{args.scenario or 'paper'} family, seed {args.seed}"
+    print(f"profile {args.profile}, vision {args.vision}, {len(throws)} throws ({source})")
     print(summary.table())
     if args.json is not None:
         doc = {
             **summary.as_dict(),
             "profile": args.profile,
+            "scenario": None if args.throws else (args.scenario or "paper"),
             "vision": args.vision,
             "vision_config": vars(vision_config) if args.vision != "ideal" else None,
             "throws": [record_dict(r) for r in records],
@@ -214,12 +234,13 @@ def _throws(args: argparse.Namespace) -> None:
     from catchmap.ball.throw_file import write_throw
 
     make_folder(args.out)
-    throws = generate_throws(args.n, seed=args.seed)
+    scenario = args.scenario or "paper"
+    throws = generate_throws(args.n, seed=args.seed, scenario=scenario)
     for throw in tqdm(throws, desc="writing throws", unit="throw"):
         write_throw(
             args.out / f"{throw.name}.csv",
             throw,
-            comment=f"catchmap throws: paper scenario, seed {args.seed}",
+            comment=f"catchmap throws: {scenario} family, seed {args.seed}",
         )
     print(f"wrote {len(throws)} throws to {args.out}")
 

@@ -88,6 +88,11 @@ class Robot:
         for array in (self.q_min, self.q_max, self.qd_max, self.tau_max):
             array.flags.writeable = False
 
+    def shoulder_position(self) -> np.ndarray:
+        """Where the shoulder's axes (J1, J2) meet, in the world frame [m], shape (3,)."""
+        pin.forwardKinematics(self.model, self.data, pin.neutral(self.model))
+        return self.data.oMi[self.model.getJointId(ARM_JOINTS[1])].translation.copy()
+
     def catch_position(self, q: np.ndarray) -> np.ndarray:
         """Catch point l(q) in the world frame in [m], shape (3,)."""
         pin.framesForwardKinematics(self.model, self.data, q)

@@ -7,57 +7,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from catchmap.ball.params import DEFAULT_BALL, BallParams
 from catchmap.ball.throw import Throw
-from catchmap.errors import InvalidParameter, UnreachableThrow
+from catchmap.errors import InvalidParameter
 
 
-@dataclass(frozen=True)
-class BallParams:
-    """The ball and the air it flies through (DESIGN §2: rubber ball of the paper).
-
-    Attributes:
-        radius: [m]. mass: [kg]. drag_coefficient: C_d [-]. air_density: [kg/m³].
-        gravity: magnitude of g in [m/s²], acting along −z.
-        lift_coefficient: Magnus lift per unit spin ratio C_L/(rω/|v|) [-]; 0 disables it.
-        spin: angular velocity of the ball in the world frame [rad/s], shape (3,).
-    """
-
-    radius: float = 0.04
-    mass: float = 0.06
-    drag_coefficient: float = 0.5
-    air_density: float = 1.2
-    gravity: float = 9.81
-    lift_coefficient: float = 0.0
-    spin: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def __post_init__(self) -> None:
-        for name in ("radius", "mass", "air_density", "gravity"):
-            if not getattr(self, name) > 0:
-                raise InvalidParameter(f"ball {name} must be positive, got {getattr(self, name)}")
-        if self.drag_coefficient < 0 or self.lift_coefficient < 0:
-            raise InvalidParameter("ball drag and lift coefficients must be non-negative")
-
-    @property
-    def drag_per_speed2(self) -> float:
-        """k in a_drag = −k |v| v, [1/m]: ρ C_d A / (2 m)."""
-        area = np.pi * self.radius**2
-        return 0.5 * self.air_density * self.drag_coefficient * area / self.mass
-
-    @property
-    def magnus_per_spin(self) -> float:
-        """k_M in a_Magnus = k_M ω × v, [-]: ρ C_L A r / (2 m) for C_L ∝ r|ω|/|v|."""
-        area = np.pi * self.radius**2
-        return 0.5 * self.air_density * self.lift_coefficient * area * self.radius / self.mass
-
-
-DEFAULT_BALL = BallParams()
-
-
-def acceleration(v_world: np.ndarray, ball: BallParams = DEFAULT_BALL) -> np.ndarray:
+def acceleration(
+    v_world: np.ndarray, ball: BallParams = DEFAULT_BALL, extra: np.ndarray | None = None
+) -> np.ndarray:
     """Ball acceleration in flight in [m/s²] for velocities [m/s] of shape (..., 3).
 
     Gravity, quadratic drag −k|v|v and, if the lift coefficient is set, the Magnus term
-    k_M ω × v with the ball's (constant) spin ω.
+    k_M ω × v with the ball's (constant) spin ω; plus ``extra`` (e.g. a gust) [m/s²].
     """
     v = np.asarray(v_world, dtype=float)
     speed = np.linalg.norm(v, axis=-1, keepdims=True)
@@ -65,6 +26,8 @@ def acceleration(v_world: np.ndarray, ball: BallParams = DEFAULT_BALL) -> np.nda
     a[..., 2] -= ball.gravity
     if ball.lift_coefficient > 0:
         a += ball.magnus_per_spin * np.cross(np.asarray(ball.spin, dtype=float), v)
+    if extra is not None:
+        a += extra
     return a
 
 
@@ -75,6 +38,7 @@ def integrate_flight(
     dt_s: float = 1e-3,
     substeps: int = 4,
     ball: BallParams = DEFAULT_BALL,
+    extra_accel: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Integrate free flight with classical Runge-Kutta 4, batched over leading axes.
 
@@ -84,6 +48,7 @@ def integrate_flight(
         duration_s: flight time to cover in [s].
         dt_s: output sample period in [s].
         substeps: RK4 steps per output sample (4 at 1 kHz: error far below 1 µm).
+        extra_accel: a constant acceleration on top of the flight's own [m/s²], (..., 3).
 
     Returns:
         t_s of shape (k,), positions and velocities of shape (k, ..., 3), from t = 0.
@@ -99,13 +64,13 @@ def integrate_flight(
     ps[0], vs[0] = p, v
     for k in range(1, n + 1):
         for _ in range(substeps):
-            a1 = acceleration(v, ball)
+            a1 = acceleration(v, ball, extra_accel)
             v2 = v + 0.5 * h * a1
-            a2 = acceleration(v2, ball)
+            a2 = acceleration(v2, ball, extra_accel)
             v3 = v + 0.5 * h * a2
-            a3 = acceleration(v3, ball)
+            a3 = acceleration(v3, ball, extra_accel)
             v4 = v + h * a3
-            a4 = acceleration(v4, ball)
+            a4 = acceleration(v4, ball, extra_accel)
             p = p + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
             v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         ps[k], vs[k] = p, v
@@ -159,68 +124,122 @@ def crossing_of_plane_x(
 
 @dataclass(frozen=True)
 class FlightStates:
-    """A throw's ball state on a regular grid: what ideal vision would report.
+    """A throw's ball state on a regular grid.
 
     Attributes:
         t_s: times in [s], shape (k,). p, v, a: position [m], velocity [m/s] and
-        acceleration [m/s²], shape (k, 3). fit_rms_m: for recorded throws, the RMS gap
-        between the fitted flight and the samples [m] (0 for generated throws).
+        acceleration [m/s²], shape (k, 3).
     """
 
     t_s: np.ndarray
     p: np.ndarray
     v: np.ndarray
     a: np.ndarray
-    fit_rms_m: float = 0.0
+
+
+def fly(throw: Throw, duration_s: float, dt_s: float = 1e-3) -> FlightStates:
+    """A generated throw's true flight from its release state: its own ball (drag, mass,
+    radius, spin), its gust and its deflection, sampled every ``dt_s`` for ``duration_s``
+    (see :func:`fly_many`)."""
+    t, p, v, a = fly_many([throw], duration_s, dt_s)
+    return FlightStates(t + float(throw.t_s[0]), p[:, 0], v[:, 0], a[:, 0])
+
+
+def fly_many(throws: list[Throw], duration_s: float, dt_s: float = 1e-3):
+    """The true flights of generated throws, batched: RK4 with 4 substeps per sample.
+
+    Events fall on the sample grid: a deflection at sample time t turns the velocity
+    reported at t and after; a gust blows over the samples it covers.
+
+    Returns:
+        t_s from each throw's release, shape (k,); positions [m], velocities [m/s] and
+        accelerations [m/s²], shape (k, b, 3).
+    """
+    b, n, h = len(throws), round(duration_s / dt_s), dt_s / 4
+    balls = [t.ball or DEFAULT_BALL for t in throws]
+    k_drag = np.array([ball.drag_per_speed2 for ball in balls])[:, None]
+    k_mag = np.array([ball.magnus_per_spin for ball in balls])[:, None]
+    spin = np.array([ball.spin for ball in balls], dtype=float)
+    gravity = np.array([0.0, 0.0, -balls[0].gravity])
+    gust, gust_on, turn, rotation = _events(throws, n, dt_s)
+
+    spinning = bool(np.any(k_mag))
+
+    def accel(v, extra):
+        speed = np.sqrt(np.einsum("bi,bi->b", v, v))[:, None]
+        a = -k_drag * speed * v + gravity + extra
+        if spinning:
+            w = spin
+            a += k_mag * np.stack(
+                [
+                    w[:, 1] * v[:, 2] - w[:, 2] * v[:, 1],
+                    w[:, 2] * v[:, 0] - w[:, 0] * v[:, 2],
+                    w[:, 0] * v[:, 1] - w[:, 1] * v[:, 0],
+                ],
+                axis=1,
+            )
+        return a
+
+    p = np.array([t.p_world[0] for t in throws], dtype=float)
+    v = np.array([t.v_release for t in throws], dtype=float)
+    ps, vs, accs = (np.empty((n + 1, b, 3)) for _ in range(3))
+    for k in range(n + 1):
+        turning = turn == k
+        if turning.any():
+            v[turning] = np.einsum("bij,bj->bi", rotation[turning], v[turning])
+        extra = np.where(gust_on[k][:, None], gust, 0.0)
+        ps[k], vs[k], accs[k] = p, v, accel(v, extra)
+        if k == n:
+            break
+        for _ in range(4):
+            a1 = accel(v, extra)
+            v2 = v + 0.5 * h * a1
+            a2 = accel(v2, extra)
+            v3 = v + 0.5 * h * a2
+            a3 = accel(v3, extra)
+            v4 = v + h * a3
+            a4 = accel(v4, extra)
+            p = p + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+            v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return np.arange(n + 1) * dt_s, ps, vs, accs
+
+
+def _events(throws: list[Throw], n: int, dt_s: float):
+    """Per throw: the gust's acceleration (b, 3), whether it blows at each sample (n+1, b),
+    the sample index of the deflection (b,; -1 for none) and its rotation (b, 3, 3)."""
+    b = len(throws)
+    gust = np.zeros((b, 3))
+    gust_on = np.zeros((n + 1, b), dtype=bool)
+    turn = np.full(b, -1)
+    rotation = np.tile(np.eye(3), (b, 1, 1))
+    for j, throw in enumerate(throws):
+        t0 = float(throw.t_s[0])
+        if throw.gust is not None:
+            i0 = round((throw.gust.t_s - t0) / dt_s)
+            i1 = round((throw.gust.t_s + throw.gust.duration_s - t0) / dt_s)
+            gust[j] = throw.gust.accel
+            gust_on[max(i0, 0) : max(i1, 0), j] = True
+        if throw.deflection is not None:
+            turn[j] = round((throw.deflection.t_s - t0) / dt_s)
+            rotation[j] = np.asarray(throw.deflection.rotation)
+    return gust, gust_on, turn, rotation
 
 
 def flight_states(
     throw: Throw, ball: BallParams = DEFAULT_BALL, rate_hz: float = 1000.0
 ) -> FlightStates:
-    """Position, velocity and acceleration of a throw's ball at ``rate_hz`` from its start.
+    """Position, velocity and acceleration of a throw's ball at ``rate_hz`` over its samples.
 
-    A generated throw is integrated from its release state. A recorded one has its initial
-    state fitted to the valid samples by least squares through the flight model (so its
-    velocity and acceleration are the model's, not differentiated noise).
-
-    Raises:
-        UnreachableThrow: a recorded throw too short or too erratic to fit (RMS > 2 cm).
+    A generated throw is flown by its own dynamics (:func:`fly`). A recorded one is its
+    samples as given, interpolated (:class:`catchmap.ball.replay.Replay`, gaps bridged
+    smoothly): nothing is refitted to a model. Its acceleration is the nominal flight
+    model's at that velocity (``ball``), as the estimator would report it, not the
+    second derivative of measurement noise.
     """
-    dt = 1.0 / rate_hz
-    duration = float(throw.t_s[-1] - throw.t_s[0])
-    if throw.v_release is not None:
-        p0, v0, rms = throw.p_world[0], throw.v_release, 0.0
-    else:
-        p0, v0, rms = _fit_release(throw, ball)
-    t, p, v = integrate_flight(p0, v0, duration, dt_s=dt, ball=ball)
-    return FlightStates(t + throw.t_s[0], p, v, acceleration(v, ball), rms)
+    if throw.generated:
+        return fly(throw, float(throw.t_s[-1] - throw.t_s[0]), 1.0 / rate_hz)
+    from catchmap.ball.replay import Replay
 
-
-def _fit_release(throw: Throw, ball: BallParams) -> tuple[np.ndarray, np.ndarray, float]:
-    from scipy.optimize import least_squares
-
-    valid = np.all(np.isfinite(throw.p_world), axis=1)
-    t = throw.t_s[valid] - throw.t_s[0]
-    p = throw.p_world[valid]
-    if len(t) < 6 or t[-1] - t[0] < 0.05:
-        raise UnreachableThrow(f"throw {throw.name!r} has too few valid samples to fit a flight")
-    # Drag-free fit as the starting point: p = p0 + v0 t - g t^2 / 2, linear in (p0, v0).
-    design = np.column_stack([np.ones_like(t), t])
-    target = p.copy()
-    target[:, 2] += 0.5 * ball.gravity * t**2
-    coef = np.linalg.lstsq(design, target, rcond=None)[0]
-    dt = 1e-3
-    grid = np.arange(0.0, t[-1] + 2 * dt, dt)
-
-    def residual(x):
-        _, ps, _ = integrate_flight(x[:3], x[3:], grid[-1], dt_s=dt, substeps=1, ball=ball)
-        return np.concatenate([np.interp(t, grid[: len(ps)], ps[:, k]) - p[:, k] for k in range(3)])
-
-    fit = least_squares(residual, np.concatenate([coef[0], coef[1]]), method="lm")
-    rms = float(np.sqrt(np.mean(fit.fun**2)))
-    if rms > 0.02:
-        raise UnreachableThrow(
-            f"throw {throw.name!r} does not follow a ball flight (fit RMS {rms * 1e3:.0f} mm)"
-        )
-    # The fitted state is the ball's at the throw's first time stamp (t = 0 of the grid).
-    return fit.x[:3], fit.x[3:], rms
+    replay = Replay(throw)
+    t, p, v = replay.grid(1.0 / rate_hz)
+    return FlightStates(t, p, v, acceleration(v, ball))

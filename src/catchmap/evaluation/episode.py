@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from catchmap.arm.robot import Q_READY, Robot
-from catchmap.ball.flight import DEFAULT_BALL, BallParams, flight_states
+from catchmap.ball.flight import flight_states
+from catchmap.ball.params import DEFAULT_BALL, BallParams
 from catchmap.ball.throw import Throw
 from catchmap.control.types import Controller, JointState
 from catchmap.errors import MappingError, UnreachableThrow
@@ -86,23 +87,38 @@ def build_rig(
     return Rig(robot, sim, controller, Mapping(robot, learned.spec), sensor, vision, ball)
 
 
-def _flown(throw: Throw, ball: BallParams) -> Throw:
-    """The flight the simulation flies. A recorded throw flies as the flight fitted to its
-    samples (its first sample may be missing, and the samples carry noise)."""
-    if throw.v_release is not None:
-        return throw
-    states = flight_states(throw, ball)
-    return Throw(states.t_s, states.p, throw.name, throw.p_aim, states.v[0])
+def catch_speed_ratio(rig: Rig, throw: Throw) -> float:
+    """The largest joint speed the throw's catch requires, over the speed limits (> 1: no
+    mapping can velocity-match it), from its true flight; NaN where l_c⁻¹ fails on it.
+
+    Raises:
+        UnreachableThrow: the flight never crosses the catching surface.
+    """
+    try:
+        feasibility = catch_feasibility(rig.mapping, flight_states(throw, rig.ball), throw.name)
+    except MappingError:
+        return float("nan")
+    return float(np.max(feasibility.ratio))
 
 
-def run_throw(throw: Throw, rig: Rig | None = None, log: Log | None = None, **options):
+def run_throw(
+    throw: Throw,
+    rig: Rig | None = None,
+    log: Log | None = None,
+    trace: list | None = None,
+    **options,
+) -> ThrowRecord:
     """Simulate one throw against the rig's controller.
+
+    Only a throw whose flight never crosses the catching surface is not simulated
+    (``unreachable``); the arm faces every other one.
 
     Args:
         rig: reuse this rig (campaigns); else one is built from ``options`` (see
             :func:`build_rig`: ``profile``, ``learned``, ``config``, ``controller``,
             ``vision``, ...).
         log: filled with the per-step history when given.
+        trace: filled with (t [s], ball centre [m]) at every step when given.
 
     Returns:
         the throw's :class:`ThrowRecord`.
@@ -110,19 +126,18 @@ def run_throw(throw: Throw, rig: Rig | None = None, log: Log | None = None, **op
     rig = rig or build_rig(**options)
     rig.controller.reset()
     try:
-        throw = _flown(throw, rig.ball)
-        feasibility = catch_feasibility(rig.mapping, flight_states(throw, rig.ball), throw.name)
-    except (UnreachableThrow, MappingError):
+        catch_ratio = catch_speed_ratio(rig, throw)
+    except UnreachableThrow:
         return ThrowRecord.unreachable(throw.name, rig.robot.nq)
     rig.sim.reset(Q_READY, throw)
     # Each throw's image noise is its own, whatever worker or order runs it.
     rig.sensor.reset(seed=zlib.crc32(throw.name.encode()))
-    monitor = _simulate(rig, throw, log)
-    success, reason = monitor.judge(float(np.max(feasibility.ratio)))
-    return _record(throw.name, success, reason, monitor, float(np.max(feasibility.ratio)))
+    monitor = _simulate(rig, throw, log, trace)
+    success, reason = monitor.judge(catch_ratio)
+    return _record(throw.name, success, reason, monitor, catch_ratio)
 
 
-def _simulate(rig: Rig, throw: Throw, log: Log | None) -> Monitor:
+def _simulate(rig: Rig, throw: Throw, log: Log | None, trace: list | None) -> Monitor:
     """The closed loop at the scene's time step until the throw is over."""
     sim, controller = rig.sim, rig.controller
     monitor = Monitor(sim, rig.robot, estimate_errors=rig.vision != "ideal")
@@ -130,6 +145,8 @@ def _simulate(rig: Rig, throw: Throw, log: Log | None) -> Monitor:
     while sim.data.time < t_end:
         t = float(sim.data.time)
         q, qd = sim.arm_state()
+        if trace is not None:
+            trace.append((t, sim.ball_position()))
         ball = rig.sensor(t)
         monitor.before_step(ball)
         command = controller.step(t, ball, JointState(q, qd))
@@ -163,4 +180,6 @@ def _record(name, success, reason, monitor: Monitor, catch_ratio: float) -> Thro
         joint_limit_margin_rad=float(monitor.margin),
         est_pos_error_m=monitor.est_pos_err,
         est_vel_error_mps=monitor.est_vel_err,
+        first_contact_s=num(monitor.sim.first_contact_s),
+        replay_error_m=monitor.sim.replay_error_m,
     )

@@ -30,6 +30,10 @@ class ThrowRecord:
         est_pos_error_m, est_vel_error_mps: the ball estimate's position and velocity
             error at the catch (NaN with ideal vision).
         joint_limit_margin_rad: smallest distance to a joint limit over the run (< 0 crossed).
+        first_contact_s: when the ball first touched anything [s] (NaN: never).
+        replay_error_m: for a replayed (recorded) throw, the largest distance of the
+            simulated ball from the given flight before the first contact [m]; None for
+            generated throws.
     """
 
     name: str
@@ -48,6 +52,8 @@ class ThrowRecord:
     joint_limit_margin_rad: float
     est_pos_error_m: float = float("nan")
     est_vel_error_mps: float = float("nan")
+    first_contact_s: float = float("nan")
+    replay_error_m: float | None = None
 
     @classmethod
     def unreachable(cls, name: str, m: int) -> ThrowRecord:
@@ -78,9 +84,13 @@ class Log:
 
 
 def record_dict(record: ThrowRecord) -> dict:
-    """A record as plain JSON values (NaN as None)."""
-    out = asdict(record)
-    for key, value in out.items():
-        if isinstance(value, float) and np.isnan(value):
-            out[key] = None
-    return out
+    """A record as plain JSON values (NaN as None, in lists too: strict JSON)."""
+
+    def plain(value):
+        if isinstance(value, list):
+            return [plain(v) for v in value]
+        if isinstance(value, float) and not np.isfinite(value):
+            return None
+        return value
+
+    return {key: plain(value) for key, value in asdict(record).items()}

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from catchmap.ball.flight import DEFAULT_BALL, BallParams, acceleration, integrate_flight
+from catchmap.ball.flight import acceleration, integrate_flight
+from catchmap.ball.params import DEFAULT_BALL, BallParams
 from catchmap.control.types import BallState
 from catchmap.errors import InvalidParameter
 

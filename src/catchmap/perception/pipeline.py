@@ -3,7 +3,8 @@ estimator, or (ideal vision) the simulation's own ball state."""
 
 from __future__ import annotations
 
-from catchmap.ball.flight import DEFAULT_BALL, BallParams, acceleration
+from catchmap.ball.flight import acceleration
+from catchmap.ball.params import DEFAULT_BALL, BallParams
 from catchmap.control.types import BallState
 from catchmap.perception.estimator import BallEstimator, EstimatorConfig
 from catchmap.perception.stereo import StereoVision, VisionConfig

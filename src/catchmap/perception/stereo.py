@@ -92,7 +92,6 @@ class StereoVision:
         ]
         self.names = cameras
         self.rng = np.random.default_rng(config.seed)
-        self.radius = sim.ball.radius
         self.ball_geom = sim.model.geom("ball").id
         self.queue: deque[Measurement] = deque()
         self._period = 1.0 / config.rate_hz
@@ -119,7 +118,7 @@ class StereoVision:
         if self._occluded(cam, p):
             return None
         image = disc_image(
-            cam, p, self.radius, self.config.supersample, self.rng, self.config.pixel_noise
+            cam, p, self.sim.ball.radius, self.config.supersample, self.rng, self.config.pixel_noise
         )
         if image is None:
             return None
@@ -135,7 +134,7 @@ class StereoVision:
         hit = mujoco.mj_ray(
             self.sim.model, self.sim.data, cam.c, direction / distance, None, 1, -1, geom
         )
-        return hit >= 0 and int(geom[0]) != self.ball_geom and hit < distance - self.radius
+        return hit >= 0 and int(geom[0]) != self.ball_geom and hit < distance - self.sim.ball.radius
 
     def _rendered_centroid(self, k: int):
         self._renderer.update_scene(self.sim.data, camera=self.names[k])

@@ -22,7 +22,7 @@ from catchmap.arm.robot import (
     Q_READY,
     URDF_PATH,
 )
-from catchmap.ball.flight import DEFAULT_BALL, BallParams
+from catchmap.ball.params import DEFAULT_BALL, BallParams
 
 TIMESTEP_S = 0.001
 # A rubber ball bounces back with ~0.7 of its impact speed; MuJoCo's contact is a damped

@@ -7,7 +7,7 @@ import numpy as np
 
 from catchmap.arm.profiles import get_profile
 from catchmap.arm.robot import HAND_OPEN, Q_READY
-from catchmap.ball.flight import DEFAULT_BALL, BallParams
+from catchmap.ball.params import DEFAULT_BALL, BallParams
 from catchmap.ball.throw import Throw
 from catchmap.sim.scene import SceneIndex, build_model
 
@@ -16,11 +16,19 @@ SERVO_SPEED_BAND = 0.05
 
 
 class Simulation:
-    """The catching scene stepped at its 1 ms time step.
+    """The catching scene stepped at its 1 ms time step: the world the controller faces.
 
-    MuJoCo's own fluid model is off (air density 0); the ball's drag and Magnus force of
-    :mod:`catchmap.ball.flight` are applied as an external force at every step, so that simulation
-    and flight model are the same physics.
+    The ball flies the flight it was given until it first touches anything (DESIGN §6):
+
+    - a generated throw flies its own dynamics here: its real ball (drag, mass, radius and
+      spin, which may differ from the nominal model), its gust and its deflection, applied
+      as external forces and a velocity turn (MuJoCo's fluid model is off);
+    - a recorded throw is replayed: at every step before the first contact the ball's state
+      is the file's flight (:class:`catchmap.ball.replay.Replay`) and a force makes MuJoCo
+      integrate the flight's own acceleration over the step.
+
+    From the first contact on the ball is a free body with its current velocity and spin,
+    under gravity, its drag and its Magnus force.
 
     The arm's actuators obey the profile: torque within ±τ_max, and a speed limit like a
     velocity-saturated servo's: near ω_max the torque that drives a joint faster fades to
@@ -30,35 +38,67 @@ class Simulation:
 
     Args:
         profile: the arm's limit profile (actuator ranges and armature).
-        ball: the ball and the air.
+        ball: the nominal ball and the air (a throw's own ball replaces it while it flies).
+
+    Attributes (per throw): ``ball`` (the real ball), ``first_contact_s`` (when the ball
+    first touched anything [s], None before), ``replay_error_m`` (the largest distance of
+    the simulated ball from a replayed flight before the first contact [m]; None for
+    generated throws).
     """
 
     def __init__(self, profile: str = "highspeed", ball: BallParams = DEFAULT_BALL) -> None:
-        self.ball = ball
+        self.nominal_ball = self.ball = ball
         self.model = build_model(profile, ball)
         self.data = mujoco.MjData(self.model)
         self.index = SceneIndex(self.model)
         self.dt_s = self.model.opt.timestep
         self.qd_max = np.array(get_profile(profile).qd_max)
         self.tau_max = np.array(get_profile(profile).tau_max)
+        self._throw = None
+        self._replay = None
+        self.first_contact_s = None
+        self.replay_error_m = None
 
     def reset(self, q_arm: np.ndarray = Q_READY, throw: Throw | None = None) -> None:
-        """Arm at rest at q_arm [rad], hand open, ball at the throw's release state."""
+        """Arm at rest at q_arm [rad], hand open, ball where the throw starts (a generated
+        throw's release state, a recorded one's first valid sample), time there."""
+        self._set_ball(throw.ball if throw is not None and throw.ball else self.nominal_ball)
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[self.index.arm_qpos] = q_arm
         self.data.qpos[self.index.finger_qpos] = HAND_OPEN
         self.data.ctrl[self.index.finger_act] = HAND_OPEN
+        self._throw, self._replay, self._turned = throw, None, False
+        self.first_contact_s, self.replay_error_m = None, None
         if throw is not None:
-            if throw.v_release is None:
-                raise ValueError("a throw without a release velocity cannot be simulated")
-            adr = self.index.ball_qpos
-            self.data.qpos[adr : adr + 3] = throw.p_world[0]
+            if throw.generated:
+                p0, v0, t0 = throw.p_world[0], throw.v_release, float(throw.t_s[0])
+            else:
+                self._replay = _ReplayGrid(throw, self.dt_s)
+                p0, v0, t0 = self._replay.p[0], self._replay.v[0], self._replay.t0
+                self.replay_error_m = 0.0
+            adr, dof = self.index.ball_qpos, self.index.ball_dof
+            self.data.qpos[adr : adr + 3] = p0
             self.data.qpos[adr + 3 : adr + 7] = (1.0, 0.0, 0.0, 0.0)
-            dof = self.index.ball_dof
-            self.data.qvel[dof : dof + 3] = throw.v_release
+            self.data.qvel[dof : dof + 3] = v0
             self.data.qvel[dof + 3 : dof + 6] = self.ball.spin
-            self.data.time = float(throw.t_s[0])
+            self.data.time = t0
         mujoco.mj_forward(self.model, self.data)
+
+    def _set_ball(self, ball: BallParams) -> None:
+        """The model's ball as this throw's: radius, mass and inertia."""
+        self.ball = ball
+        body, geom = self.index.ball_body, self.index.ball_geom
+        self.model.geom_size[geom, 0] = ball.radius
+        self.model.geom_rbound[geom] = ball.radius
+        self.model.body_mass[body] = ball.mass
+        self.model.body_inertia[body] = 2.0 / 3.0 * ball.mass * ball.radius**2
+        # Derived constants (MuJoCo's gravity uses the subtree masses): recompute them.
+        mujoco.mj_setConst(self.model, self.data)
+
+    @property
+    def in_flight(self) -> bool:
+        """Whether the ball still flies its given flight (it has touched nothing yet)."""
+        return self.first_contact_s is None
 
     def step(self, tau_arm: np.ndarray, q_fingers: np.ndarray | None = None) -> None:
         """Advance one time step with arm torques [N m] (clipped by the actuators' ranges and
@@ -71,13 +111,46 @@ class Simulation:
         self.data.ctrl[self.index.arm_act] = np.clip(tau_arm, lower, upper)
         if q_fingers is not None:
             self.data.ctrl[self.index.finger_act] = q_fingers
-        v = self.ball_velocity()
-        speed = np.linalg.norm(v)
-        force = -self.ball.mass * self.ball.drag_per_speed2 * speed * v
-        if self.ball.lift_coefficient > 0:
-            force += self.ball.mass * self.ball.magnus_per_spin * np.cross(self.ball.spin, v)
+        t = float(self.data.time)
+        force = self._replayed_force(t) if self._replay is not None and self.in_flight else None
+        if force is None:
+            force = self._flight_force(t)
         self.data.xfrc_applied[self.index.ball_body, :3] = force
         mujoco.mj_step(self.model, self.data)
+        if self.in_flight and self.ball_contacts():
+            self.first_contact_s = t
+
+    def _replayed_force(self, t: float) -> np.ndarray | None:
+        """Put the ball on the replayed flight at time t and return the force that carries
+        it along over the step; None once the file's flight has ended (the ball is free)."""
+        k = self._replay.index(t)
+        if k is None:
+            return None
+        adr, dof = self.index.ball_qpos, self.index.ball_dof
+        drift = float(np.linalg.norm(self.data.qpos[adr : adr + 3] - self._replay.p[k]))
+        self.replay_error_m = max(self.replay_error_m, drift)
+        self.data.qpos[adr : adr + 3] = self._replay.p[k]
+        self.data.qvel[dof : dof + 3] = self._replay.v[k]
+        gravity = np.array([0.0, 0.0, -self.ball.gravity])
+        return self.ball.mass * (self._replay.a[k] - gravity)
+
+    def _flight_force(self, t: float) -> np.ndarray:
+        """Drag and Magnus force on the free ball [N], its gust while in flight; a generated
+        throw's deflection turns its velocity at its time."""
+        throw, dof = self._throw, self.index.ball_dof
+        if throw is not None and throw.deflection is not None and not self._turned:
+            if self.in_flight and t >= throw.deflection.t_s - 1e-9:
+                self.data.qvel[dof : dof + 3] = throw.deflection.apply(self.ball_velocity())
+                self._turned = True
+        v = self.ball_velocity()
+        ball = self.ball
+        force = -ball.mass * ball.drag_per_speed2 * np.linalg.norm(v) * v
+        if ball.lift_coefficient > 0:
+            spin = self.data.qvel[dof + 3 : dof + 6]
+            force += ball.mass * ball.magnus_per_spin * np.cross(spin, v)
+        if throw is not None and throw.gust is not None and throw.gust.active(t):
+            force += ball.mass * np.asarray(throw.gust.accel)
+        return force
 
     def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Arm joint angles [rad] and velocities [rad/s], shape (4,) each."""
@@ -96,12 +169,10 @@ class Simulation:
     def ball_contacts(self) -> list[int]:
         """The geoms the ball touches now (hand, arm, pedestal or floor), by id."""
         ball_geom = self.index.ball_geom
-        touching = []
-        for c in self.data.contact[: self.data.ncon]:
-            g1, g2 = int(c.geom[0]), int(c.geom[1])
-            if ball_geom in (g1, g2):
-                touching.append(g2 if g1 == ball_geom else g1)
-        return touching
+        pairs = self.data.contact.geom[: self.data.ncon]
+        first = pairs[:, 0] == ball_geom
+        other = np.where(first, pairs[:, 1], pairs[:, 0])[first | (pairs[:, 1] == ball_geom)]
+        return [int(g) for g in other]
 
     def ball_in_contact(self) -> bool:
         """Whether the ball touches anything (hand, arm, pedestal or floor)."""
@@ -120,3 +191,24 @@ class Simulation:
             for name, value in mujoco.mjtWarning.__members__.items()
             if name != "mjNWARNING" and self.data.warning[int(value)].number > 0
         }
+
+
+class _ReplayGrid:
+    """A replayed flight sampled at the simulation's steps: p, v, a at t0 + k dt."""
+
+    def __init__(self, throw: Throw, dt_s: float) -> None:
+        from catchmap.ball.replay import Replay
+
+        replay = Replay(throw)
+        self.t0, self.dt_s = replay.t_start, dt_s
+        t = replay.t_start + dt_s * np.arange(int((replay.t_end - replay.t_start) / dt_s) + 1)
+        self.p, self.v, a = replay.state(t)
+        # The constant acceleration that carries the ball from each step's state to the next
+        # step's position: MuJoCo's step then lands on the flight, whatever its curvature.
+        self.a = a.copy()
+        self.a[:-1] = 2.0 * (self.p[1:] - self.p[:-1] - self.v[:-1] * dt_s) / dt_s**2
+
+    def index(self, t: float) -> int | None:
+        """The grid index of step time t, None past the flight's end."""
+        k = round((t - self.t0) / self.dt_s)
+        return k if 0 <= k < len(self.p) else None
