@@ -1,14 +1,15 @@
 """One throw end to end: where the ball comes from, the closed loop in MuJoCo, the verdict.
 
-Success is physical (DESIGN §2): the hand closed, and the ball still held (touching the
-hand, not the floor) 0.5 s after the arm has braked to rest
-(:class:`catchmap.evaluation.monitor.Monitor`).
+Success is physical and strict (DESIGN §2, :meth:`catchmap.evaluation.monitor.Monitor.judge`):
+the fingers closed by their measured angles, the ball's centre in the cage of palm and
+fingers from its first hand contact to the end, in touch with the hand, and the arm at
+measured rest for the last 0.5 s.
 """
 
 from __future__ import annotations
 
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -37,7 +38,7 @@ class Rig:
         mapping: the mapping whose catching surface defines a throw's feasibility (an
             analysis of the throw, not something the controller sees).
         sensor: ``IdealVision`` or a ``VisionPipeline`` on ``sim``. vision: its mode.
-        ball: the ball's parameters.
+        ball: the nominal ball's parameters. q_start: the arm's pose at the start [rad].
     """
 
     robot: Robot
@@ -47,6 +48,7 @@ class Rig:
     sensor: object
     vision: str
     ball: BallParams = DEFAULT_BALL
+    q_start: np.ndarray = field(default_factory=Q_READY.copy)
 
 
 def build_rig(
@@ -59,6 +61,7 @@ def build_rig(
     vision_config=None,
     estimator_config=None,
     ball: BallParams = DEFAULT_BALL,
+    q_start: np.ndarray = Q_READY,
 ) -> Rig:
     """A rig for ``profile``.
 
@@ -70,6 +73,7 @@ def build_rig(
         vision: ``ideal`` (the simulation's true ball state), ``stereo`` (cameras with
             rasterized discs, triangulation, the estimator) or ``rendered`` (the same from
             MuJoCo's rendered frames). vision_config, estimator_config: their settings.
+        q_start: the arm's pose when a throw starts [rad] (the ready pose).
     """
     from catchmap.control.direct import CatchController, ControllerConfig
     from catchmap.mapping.learned import load_default_mapping, load_mapping
@@ -84,7 +88,8 @@ def build_rig(
         sensor = IdealVision(sim, ball)
     else:
         sensor = make_pipeline(sim, vision, vision_config, estimator_config, ball)
-    return Rig(robot, sim, controller, Mapping(robot, learned.spec), sensor, vision, ball)
+    mapping = Mapping(robot, learned.spec)
+    return Rig(robot, sim, controller, mapping, sensor, vision, ball, np.asarray(q_start))
 
 
 def catch_speed_ratio(rig: Rig, throw: Throw) -> float:
@@ -124,22 +129,23 @@ def run_throw(
         the throw's :class:`ThrowRecord`.
     """
     rig = rig or build_rig(**options)
-    rig.controller.reset()
     try:
         catch_ratio = catch_speed_ratio(rig, throw)
     except UnreachableThrow:
         return ThrowRecord.unreachable(throw.name, rig.robot.nq)
-    rig.sim.reset(Q_READY, throw)
-    # Each throw's image noise is its own, whatever worker or order runs it.
-    rig.sensor.reset(seed=zlib.crc32(throw.name.encode()))
-    monitor = _simulate(rig, throw, log, trace)
+    monitor = simulate(rig, throw, log, trace)
     success, reason = monitor.judge(catch_ratio)
     return _record(throw.name, success, reason, monitor, catch_ratio)
 
 
-def _simulate(rig: Rig, throw: Throw, log: Log | None, trace: list | None) -> Monitor:
-    """The closed loop at the scene's time step until the throw is over."""
+def simulate(rig: Rig, throw: Throw, log: Log | None = None, trace: list | None = None) -> Monitor:
+    """The closed loop at the scene's time step until the throw is over (the rig reset for
+    it first); returns what was measured, to be judged."""
     sim, controller = rig.sim, rig.controller
+    controller.reset()
+    sim.reset(rig.q_start, throw)
+    # Each throw's image noise is its own, whatever worker or order runs it.
+    rig.sensor.reset(seed=zlib.crc32(throw.name.encode()))
     monitor = Monitor(sim, rig.robot, estimate_errors=rig.vision != "ideal")
     t_end = throw.t_s[-1] + 1.5
     while sim.data.time < t_end:
@@ -182,4 +188,6 @@ def _record(name, success, reason, monitor: Monitor, catch_ratio: float) -> Thro
         est_vel_error_mps=monitor.est_vel_err,
         first_contact_s=num(monitor.sim.first_contact_s),
         replay_error_m=monitor.sim.replay_error_m,
+        catch_kind=monitor.catch_kind(success),
+        contact_gap_s=monitor.longest_gap_s if monitor.touched_hand else float("nan"),
     )

@@ -10,16 +10,30 @@ import numpy as np
 
 from catchmap.arm.robot import HAND_OPEN, Robot
 from catchmap.control.types import BallState, Command
+from catchmap.evaluation.cage import Cage
 
+# The arm must be at measured rest (every |q̇| below REST_SPEED) this long at the end [s].
 HOLD_AFTER_REST_S = 0.5
+REST_SPEED_RAD_S = 0.05
+# Contact chatter: while its centre stays in the cage, the ball may lose touch with the
+# hand this long at a time (it hops a few mm in the palm as the fingers close) [s].
+MAX_CONTACT_GAP_S = 0.02
+# A catch whose first hand contact is slower than this is velocity-matched, else an impact
+# caged by the closing fingers [m/s].
+IMPACT_SPEED_MPS = 1.5
 # The order in which a miss is explained: the first that applies.
 MISS_REASONS = (
     "infeasible",  # the catch needs more joint speed than the limits, for any mapping
     "mapping",  # the controller gave up (its mapping failed)
     "hit before the catch",  # the ball struck the arm or pedestal before the hand
     "missed",  # the ball never touched the hand
-    "dropped from the hand",  # held, closed and at rest, but not held to the end
-    "bounced off",  # touched the hand and was not kept
+    "dropped from the hand",  # held in the closed cage, then lost
+    "bounced off",  # touched the hand, never held, gone at the end
+    "not caged",  # ends on the hand outside the cage: back of the palm, wrist, a finger
+    "bounced and recaught",  # in the cage at the end, but it left the cage (or the hand
+    # for longer than MAX_CONTACT_GAP_S) after it first touched the hand
+    "hand not closed",  # in the cage, the fingers not closed (measured angles)
+    "not at rest",  # the arm not at measured rest for the last HOLD_AFTER_REST_S
 )
 
 
@@ -47,6 +61,13 @@ class Monitor:
         self.t0_s = self.t_catch_s = self.t_rest_s = None
         self.closed = False
         self.failure = ""
+        self.cage = Cage(sim.model)
+        self.t_first_hand_s = None
+        self.ever_held = False
+        self.stayed_caged = True
+        self.longest_gap_s = 0.0
+        self._t_last_hand = None
+        self._t_moving = float(sim.data.time)  # rest is measured from the start on
 
     def before_step(self, ball: BallState) -> None:
         """The hand-ball state before this step, and the estimate's error of this cycle."""
@@ -75,6 +96,8 @@ class Monitor:
         self.margin = min(
             self.margin, float(np.min(q - robot.q_min)), float(np.min(robot.q_max - q))
         )
+        if np.any(np.abs(qd) >= REST_SPEED_RAD_S):
+            self._t_moving = t
         self._events(t, command)
         if command.phase == "track":
             self.tracking = max(self.tracking, float(np.max(np.abs(command.q_des - q))))
@@ -107,50 +130,79 @@ class Monitor:
 
     def _contacts(self) -> None:
         sim, index = self.sim, self.sim.index
+        t = float(sim.data.time)
+        on_hand = False
         for other in sim.ball_contacts():
             if int(sim.model.geom_bodyid[other]) in index.hand_bodies:
                 if not self.touched_hand:
                     self.contact_speed = float(
                         np.linalg.norm(sim.body_velocity(index.catch_body) - sim.ball_velocity())
                     )
-                self.touched_hand = True
+                    self.t_first_hand_s = t
+                self.touched_hand = on_hand = True
             elif other != index.floor_geom and not self.touched_hand:
                 self.touched_other_first = True
+        if self.touched_hand:
+            self._cage_step(t, on_hand)
+
+    def _cage_step(self, t: float, on_hand: bool) -> None:
+        """From the first hand contact on: does the ball stay in the cage, and in touch?"""
+        caged = self.cage.contains(self.sim)
+        self.stayed_caged &= caged
+        if on_hand:
+            self._t_last_hand = t
+            self.ever_held |= caged and self.cage.closed(self.sim)
+        else:
+            self.longest_gap_s = max(self.longest_gap_s, t - self._t_last_hand)
 
     def done(self, t: float) -> bool:
-        """Whether the throw is over: held long enough after rest, or the ball on the floor."""
-        if self.t_rest_s is not None and t > self.t_rest_s + HOLD_AFTER_REST_S:
+        """Whether the throw is over: the arm at measured rest long enough after the
+        controller's hold began, or the ball on the floor."""
+        if self.t_rest_s is not None and t - self._t_moving >= HOLD_AFTER_REST_S:
             return True
         ball_p, ball_v = self.sim.ball_position(), self.sim.ball_velocity()
         return bool(ball_p[2] < self.sim.ball.radius + 0.005 and ball_v[2] > -0.1)
 
-    def held(self) -> bool:
-        """The ball touches the hand, near the catch point, and not the floor."""
+    def rested(self) -> bool:
+        """The arm at measured rest (every |q̇| < REST_SPEED) for the last HOLD_AFTER_REST_S."""
+        return float(self.sim.data.time) - self._t_moving >= HOLD_AFTER_REST_S
+
+    def _end_state(self) -> dict:
         sim, index = self.sim, self.sim.index
         touching = sim.ball_contacts()
-        on_floor = index.floor_geom in touching
         on_hand = any(int(sim.model.geom_bodyid[g]) in index.hand_bodies for g in touching)
-        near = np.linalg.norm(sim.data.xpos[index.catch_body] - sim.ball_position()) < 0.12
-        return bool(on_hand and near and not on_floor)
-
-    def rested(self) -> bool:
-        """The arm came to rest and the run lasted the holding time after it."""
-        return (
-            self.t_rest_s is not None
-            and self.sim.data.time >= self.t_rest_s + HOLD_AFTER_REST_S - 2 * self.sim.dt_s
-        )
+        return {
+            "held": on_hand and index.floor_geom not in touching,
+            "caged": self.cage.contains(sim),
+            "closed": self.cage.closed(sim),
+        }
 
     def judge(self, catch_speed_ratio: float) -> tuple[bool, str]:
-        """(success, reason): caught when the hand closed, the ball is held and the arm
-        rested; otherwise the first of :data:`MISS_REASONS` that applies."""
-        rested = self.rested()
-        if self.held() and self.closed and rested:
+        """(success, reason). Caught (strictly): at the end the ball touches the hand (not
+        the floor) with its centre in the cage and the fingers closed (measured), it stayed
+        in the cage and in touch (chatter up to MAX_CONTACT_GAP_S) from its first hand
+        contact on, and the arm is at measured rest for the last HOLD_AFTER_REST_S.
+        Otherwise the first of :data:`MISS_REASONS` that applies."""
+        end = self._end_state()
+        continuous = self.stayed_caged and self.longest_gap_s <= MAX_CONTACT_GAP_S
+        caught = end["held"] and end["caged"] and end["closed"] and continuous
+        if caught and self.touched_hand and self.rested():
             return True, ""
         applies = {
             "infeasible": catch_speed_ratio > 1.0,
             "mapping": bool(self.failure),
             "hit before the catch": self.touched_other_first,
             "missed": not self.touched_hand,
-            "dropped from the hand": self.closed and self.t_rest_s is not None,
+            "dropped from the hand": self.ever_held and not (end["held"] and end["caged"]),
+            "bounced off": not end["held"],
+            "not caged": not end["caged"],
+            "bounced and recaught": not continuous,
+            "hand not closed": not end["closed"],
         }
         return False, next((r for r in MISS_REASONS[:-1] if applies[r]), MISS_REASONS[-1])
+
+    def catch_kind(self, success: bool) -> str:
+        """``velocity-matched`` or ``impact`` for a catch (by the first contact's speed)."""
+        if not success:
+            return ""
+        return "velocity-matched" if self.contact_speed <= IMPACT_SPEED_MPS else "impact"

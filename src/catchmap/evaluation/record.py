@@ -12,11 +12,11 @@ class ThrowRecord:
     """What happened to one throw (JSON-ready).
 
     Attributes:
-        name: the throw. success: caught and held. reason: why it missed ("" if caught):
-        ``unreachable``, ``infeasible`` (the catch needs more joint speed than the limits),
-        ``mapping`` (the mapping failed), ``hit before the catch`` (the ball struck the arm or
-        hand before the hand was there), ``bounced off`` (touched the hand, not kept),
-        ``dropped from the hand``, ``missed`` (never touched the hand).
+        name: the throw. success: caught, strictly
+            (:meth:`catchmap.evaluation.monitor.Monitor.judge`).
+        reason: why it missed ("" if caught): ``unreachable`` (the flight never crosses the
+            catching surface; not simulated), else the first of
+            :data:`catchmap.evaluation.monitor.MISS_REASONS` that applies.
         t0_s, t_catch_s: motion start and catch times [s] (NaN if none).
         pos_error_m, rel_speed_mps: hand-ball distance and relative speed at the catch,
             interpolated to the instant s crossed 0 within the control period.
@@ -31,6 +31,9 @@ class ThrowRecord:
             error at the catch (NaN with ideal vision).
         joint_limit_margin_rad: smallest distance to a joint limit over the run (< 0 crossed).
         first_contact_s: when the ball first touched anything [s] (NaN: never).
+        catch_kind: ``velocity-matched`` or ``impact`` for a catch ("" for a miss).
+        contact_gap_s: the longest the ball was out of touch with the hand after its first
+            hand contact [s] (NaN: never touched it).
         replay_error_m: for a replayed (recorded) throw, the largest distance of the
             simulated ball from the given flight before the first contact [m]; None for
             generated throws.
@@ -54,6 +57,8 @@ class ThrowRecord:
     est_vel_error_mps: float = float("nan")
     first_contact_s: float = float("nan")
     replay_error_m: float | None = None
+    catch_kind: str = ""
+    contact_gap_s: float = float("nan")
 
     @classmethod
     def unreachable(cls, name: str, m: int) -> ThrowRecord:

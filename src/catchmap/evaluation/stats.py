@@ -18,6 +18,7 @@ class Summary:
     success_rate: float
     success_ci95: tuple[float, float]
     miss_reasons: dict
+    catch_kinds: dict
     pos_error_m: dict
     rel_speed_mps: dict
     contact_speed_mps: dict
@@ -55,6 +56,7 @@ class Summary:
                 ", ".join(f"{v:.2f}" for v in self.peak_tau_ratio_max),
             ),
             ("peak |qd|/qd_max per joint", ", ".join(f"{v:.2f}" for v in self.peak_qd_ratio_max)),
+            ("catches", ", ".join(f"{k}: {v}" for k, v in self.catch_kinds.items()) or "none"),
             ("misses", ", ".join(f"{k}: {v}" for k, v in self.miss_reasons.items()) or "none"),
             ("throughput", f"{self.throws_per_second:.2f} throws/s ({self.seconds:.0f} s)"),
         ]
@@ -89,6 +91,7 @@ def summarize(records: list[ThrowRecord], seconds: float) -> Summary:
         success_rate=len(caught) / max(len(records), 1),
         success_ci95=wilson_interval(len(caught), len(records)),
         miss_reasons=dict(Counter(r.reason for r in records if not r.success)),
+        catch_kinds=dict(Counter(r.catch_kind for r in records if r.success)),
         pos_error_m=stats(r.pos_error_m for r in records),
         rel_speed_mps=stats(r.rel_speed_mps for r in records),
         contact_speed_mps=stats(r.contact_speed_mps for r in records),

@@ -1,0 +1,57 @@
+"""The hand's cage, measured: where a caught ball's centre must be, and what closed means.
+
+In the palm frame (z along the palm normal, the palm's face at the fingers' base height)
+the cage is the cylinder the three fingers stand around: inside the circle of the finger
+bases, above the palm's face and below the length of a finger. A ball on the back of the
+palm, outside a finger or on the wrist is not in it. The fingers are closed when every
+proximal link leans in past upright and every distal link has curled over: the gaps
+between the fingers are then narrower than the ball.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from catchmap.arm.robot import FINGER_JOINTS
+
+# A proximal link past upright (π/2, plus a margin) leans over the palm [rad]; a distal
+# link curled this far closes the top of the cage [rad].
+PROXIMAL_CLOSED_RAD = np.pi / 2 + 0.05
+DISTAL_CLOSED_RAD = 0.3
+
+
+class Cage:
+    """The cage of palm and fingers of a compiled scene.
+
+    Attributes:
+        base_radius_m: radius of the circle of finger bases [m]. face_z_m: height of the
+        palm's face in the palm frame [m]. finger_length_m: proximal plus distal [m].
+    """
+
+    def __init__(self, model) -> None:
+        self.palm = model.body("palm").id
+        proximal = [model.body(f"f{k}_proximal").id for k in (1, 2, 3)]
+        distal = model.body("f1_distal").id
+        bases = model.body_pos[proximal]
+        self.base_radius_m = float(np.min(np.hypot(bases[:, 0], bases[:, 1])))
+        self.face_z_m = float(np.min(bases[:, 2]))
+        distal_geom = int(np.flatnonzero(model.geom_bodyid == distal)[0])
+        distal_length = 2.0 * float(model.geom_size[distal_geom, 1])
+        self.finger_length_m = float(np.linalg.norm(model.body_pos[distal])) + distal_length
+        self._finger_qpos = np.array([model.joint(n).qposadr[0] for n in FINGER_JOINTS])
+
+    def ball_in_palm_frame(self, sim) -> np.ndarray:
+        """The ball's centre in the palm frame [m], shape (3,)."""
+        R = sim.data.xmat[self.palm].reshape(3, 3)
+        return R.T @ (sim.ball_position() - sim.data.xpos[self.palm])
+
+    def contains(self, sim) -> bool:
+        """Whether the ball's centre is inside the cage now."""
+        c = self.ball_in_palm_frame(sim)
+        inside_circle = np.hypot(c[0], c[1]) < self.base_radius_m
+        return bool(inside_circle and self.face_z_m < c[2] < self.face_z_m + self.finger_length_m)
+
+    def closed(self, sim) -> bool:
+        """Whether the fingers are closed, by their measured angles."""
+        q = sim.data.qpos[self._finger_qpos]
+        return bool(np.all(q[0::2] >= PROXIMAL_CLOSED_RAD) and np.all(q[1::2] >= DISTAL_CLOSED_RAD))

@@ -1,0 +1,92 @@
+"""The strict catch: fingers closed by their angles, the ball in the cage, held throughout,
+the arm at measured rest; and the cases that look like a catch but are not."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from catchmap.arm.robot import HAND_OPEN, Robot
+from catchmap.ball.throw import Throw
+from catchmap.control.hold_pose import HoldPose
+from catchmap.evaluation.cage import Cage
+from catchmap.evaluation.episode import build_rig, simulate
+from catchmap.sim.simulation import Simulation
+
+PALM_UP = np.array([0.0, -1.9, 0.0, 1.9])
+PALM_DOWN = np.array([0.0, 0.1, 0.0, 3.0])
+
+
+def _ball_at(sim, q_arm, c_palm, fingers=HAND_OPEN):
+    """The arm at q_arm, the fingers at ``fingers``, the ball at c_palm in the palm frame."""
+    sim.reset(q_arm)
+    sim.data.qpos[sim.index.finger_qpos] = fingers
+    mujoco.mj_forward(sim.model, sim.data)
+    palm = sim.model.body("palm").id
+    R = sim.data.xmat[palm].reshape(3, 3)
+    adr = sim.index.ball_qpos
+    sim.data.qpos[adr : adr + 3] = sim.data.xpos[palm] + R @ np.asarray(c_palm)
+    mujoco.mj_forward(sim.model, sim.data)
+
+
+@pytest.fixture(scope="module")
+def sim():
+    return Simulation()
+
+
+def test_the_cage_holds_the_centre_of_a_held_ball_only(sim):
+    cage = Cage(sim.model)
+    for where, inside in [
+        ((0.0, 0.0, 0.06), True),  # where a held ball sits (the catch point)
+        ((0.0, 0.0, -0.045), False),  # on the back of the palm
+        ((0.09, 0.0, 0.06), False),  # outside a finger
+        ((0.0, 0.0, -0.2), False),  # on the wrist, behind the palm
+        ((0.0, 0.0, 0.25), False),  # above the fingertips
+    ]:
+        _ball_at(sim, PALM_UP, where)
+        assert cage.contains(sim) == inside, where
+        np.testing.assert_allclose(cage.ball_in_palm_frame(sim), where, atol=1e-9)
+
+
+def test_closed_means_the_measured_fingers_closed(sim):
+    cage = Cage(sim.model)
+    _ball_at(sim, PALM_UP, (0, 0, 0.06), fingers=HAND_OPEN)
+    assert not cage.closed(sim)
+    _ball_at(sim, PALM_UP, (0, 0, 0.06), fingers=(1.9, 0.6) * 3)
+    assert cage.closed(sim)
+    _ball_at(sim, PALM_UP, (0, 0, 0.06), fingers=(1.9, 0.6, 1.9, 0.6, 1.2, 0.6))
+    assert not cage.closed(sim), "one finger left open"
+
+
+def _drop(q_arm, c_palm):
+    """A ball let go at rest at c_palm (palm frame) above an arm that holds q_arm."""
+    rig = build_rig(controller=HoldPose(Robot(), q_hold=q_arm), q_start=q_arm)
+    _ball_at(rig.sim, q_arm, c_palm)
+    p0 = rig.sim.ball_position()
+    throw = Throw([0.0, 0.001], [p0, p0], "drop", v_release=(0.0, 0.0, 0.0))
+    monitor = simulate(rig, throw)
+    return monitor, monitor.judge(catch_speed_ratio=0.0)
+
+
+def test_a_ball_on_the_back_of_the_palm_is_not_a_catch():
+    monitor, (success, reason) = _drop(PALM_DOWN, (0.0, 0.0, -0.06))
+    assert monitor.touched_hand and not success
+    # It rests against the palm's back and the wrist: the arm struck it, outside the cage.
+    assert reason in ("not caged", "bounced off", "hit before the catch")
+    assert not monitor.cage.contains(monitor.sim)
+
+
+def test_a_ball_dropped_into_the_open_hand_is_not_a_catch():
+    # It lands in the cup of the open fingers and stays: in the cage, but never closed on.
+    monitor, (success, reason) = _drop(PALM_UP, (0.0, 0.0, 0.08))
+    assert monitor.touched_hand and not success
+    assert reason in ("hand not closed", "bounced and recaught")
+
+
+def test_bounced_and_recaught_is_not_a_catch():
+    # Dropped from high above the cup, it bounces off the hand for a while (out of the
+    # cage or out of touch far longer than contact chatter) before settling back.
+    monitor, (success, reason) = _drop(PALM_UP, (0.0, 0.0, 0.45))
+    assert monitor.touched_hand and not success
+    assert monitor.cage.contains(monitor.sim), "it settles in the cup"
+    assert not monitor.stayed_caged or monitor.longest_gap_s > 0.02
+    assert reason == "bounced and recaught"
