@@ -7,7 +7,9 @@ import pytest
 
 from catchmap.ball.flight import flight_states
 from catchmap.ball.scenarios import SCENARIOS, generate_throws
+from catchmap.perception.detector import BallDetector
 from catchmap.perception.estimator import BallEstimator, EstimatorConfig
+from catchmap.perception.image import Frame, background, projected_disc
 from catchmap.perception.stereo import StereoVision, VisionConfig
 from catchmap.perception.triangulation import triangulate
 from catchmap.sim.simulation import Simulation
@@ -165,3 +167,75 @@ def test_the_arm_occludes_the_ball(sim):
     sim.data.qpos[sim.index.ball_qpos : sim.index.ball_qpos + 3] = palm - 0.5 * away
     mujoco.mj_forward(sim.model, sim.data)
     assert vision.centroid(0) is not None, "in front of the palm it is seen"
+
+
+def _moving_frames(positions, width=128, height=128, rho=2.0, back=None, noise=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    for u, v in positions:
+        yield Frame(width, height, [(u, v, rho)], back, noise, rng)
+
+
+def test_the_detector_follows_the_image_not_the_truth(sim):
+    """Frames showing a ball where the simulation's ball is not: perception follows them."""
+    import mujoco
+
+    vision = StereoVision(sim, VisionConfig(pixel_noise=0.02))
+    sim.reset()
+    adr = sim.index.ball_qpos
+    sim.data.qpos[adr : adr + 3] = (2.5, 0.3, 1.5)  # the truth
+    mujoco.mj_forward(sim.model, sim.data)
+    start, step = np.array([1.2, -0.2, 1.1]), np.array([-0.004, 0.001, 0.0005])
+    shown = {"p": start.copy()}
+
+    def fake_frame(k):
+        disc = projected_disc(vision.cameras[k], shown["p"], 0.04)
+        return Frame(128, 128, [disc], None, 0.02, vision.rng)
+
+    vision.frame = fake_frame
+    vision.reset(seed=1)
+    points = []
+    for k in range(20):
+        shown["p"] = start + k * step
+        for m in vision.update(k * 1e-3 + 10.0):
+            if m.p is not None:
+                points.append((m.p, start + round((m.t_s - 10.0) * 1e3) * step))
+    assert len(points) >= 10
+    for measured, image_ball in points:
+        assert np.linalg.norm(measured - image_ball) < 0.02  # a fraction of a pixel
+        assert np.linalg.norm(measured - sim.ball_position()) > 1.0
+
+
+def test_acquisition_ignores_a_static_distractor_and_reacquires():
+    back = background(128, 128, clutter=0.2, distractor=True, seed=3)
+    detector = BallDetector()
+    path = [(20.0 + 0.6 * k, 30.0 + 0.3 * k) for k in range(30)]
+    found = [detector.detect(f) for f in _moving_frames(path, back=back, noise=0.03)]
+    hits = [(uv, p) for uv, p in zip(found, path, strict=True) if uv is not None]
+    assert len(hits) >= 25
+    assert all(np.linalg.norm(uv - p) < 0.3 for uv, p in hits)
+    # The ball vanishes (occluded) for a while, then reappears elsewhere: found again.
+    empty = Frame(128, 128, [], back, 0.03, np.random.default_rng(4))
+    for _ in range(5):
+        assert detector.detect(empty) is None
+    assert not detector.tracking
+    later = [(90.0 - 0.5 * k, 80.0) for k in range(5)]
+    again = [detector.detect(f) for f in _moving_frames(later, back=back, noise=0.03)]
+    assert again[-1] is not None and np.linalg.norm(again[-1] - later[-1]) < 0.3
+
+
+def test_only_image_formation_reads_the_true_ball():
+    import ast
+    from pathlib import Path
+
+    import catchmap.perception as perception
+
+    readers = set()
+    for path in Path(perception.__file__).parent.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef):
+                names = {n.attr for n in ast.walk(node) if isinstance(n, ast.Attribute)}
+                if names & {"ball_position", "ball_velocity"}:
+                    readers.add(f"{path.stem}.{node.name}")
+    # The camera images (formation) and the ideal sensor, which is the truth by definition.
+    assert readers == {"stereo.frame", "pipeline.__call__"}, readers

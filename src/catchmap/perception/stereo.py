@@ -1,12 +1,13 @@
-"""High-speed stereo vision: pinhole cameras, the ball's image, centroids, triangulation.
+"""High-speed stereo vision from images alone: two 128×128 cameras at up to 1 kHz.
 
-Two fixed cameras of the scene, 128×128 pixels at 1 kHz (the CPV system of the paper). In
-the fast mode the ball is imaged as its projected disc rasterized to pixels, with pixel
-noise and a threshold, and its centroid taken from the image moments; the arm and hand can
-occlude it (a ray test in MuJoCo), it can leave the image, and frames can be lost. The
-rendered mode takes the centroid from MuJoCo's own segmentation rendering instead, to
-validate the fast one. Triangulation is linear (DLT), then refined on the reprojection
-error. Measurements arrive ``latency_s`` after their exposure.
+Each exposure forms each camera's image (:mod:`catchmap.perception.image`: the ball's disc
+with motion blur, background clutter, a distractor, pixel noise; or in the rendered mode
+MuJoCo's rendered RGB frame, colour-keyed, with the same noise); the arm and hand occlude
+the ball, it can leave the image, frames can be lost. Each camera's
+:class:`catchmap.perception.detector.BallDetector` finds the ball in its images alone;
+the two centroids are triangulated (DLT, refined), and a pair whose rays do not meet
+(reprojection error above a bound) is no measurement. Measurements arrive ``latency_s``
+after their exposure.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ import numpy as np
 
 from catchmap.errors import InvalidParameter
 from catchmap.perception.camera import PinholeCamera
-from catchmap.perception.image import disc_image, image_moments_centroid
+from catchmap.perception.detector import BallDetector, find_blobs
+from catchmap.perception.image import Frame, background, projected_disc
 from catchmap.perception.triangulation import triangulate
 
 
@@ -33,6 +35,14 @@ class VisionConfig:
             scale]. threshold: binarization level [fraction of full scale].
         frame_loss: probability that a frame is lost [-]. seed: of the noise.
         supersample: sub-pixel samples per axis when rasterizing the disc.
+        exposure_s: exposure time: the ball's disc is smeared over its motion in it [s].
+        blur_samples: positions of the ball averaged over the exposure.
+        clutter: amplitude of a static background texture [fraction of full scale].
+        distractor: a static bright ball-sized blob in each camera's background.
+        window_px: half-size of the detector's tracking window [px].
+        lost_frames: frames without the ball before the detector searches the full frame.
+        max_reprojection_px: a stereo pair whose triangulated point reprojects worse than
+            this is rejected (the two cameras did not see the same thing) [px].
     """
 
     width: int = 128
@@ -44,12 +54,23 @@ class VisionConfig:
     frame_loss: float = 0.0
     seed: int = 0
     supersample: int = 4
+    exposure_s: float = 0.0005
+    blur_samples: int = 3
+    clutter: float = 0.0
+    distractor: bool = False
+    window_px: int = 8
+    lost_frames: int = 3
+    max_reprojection_px: float = 2.0
 
     def __post_init__(self) -> None:
         if self.width < 8 or self.height < 8 or self.rate_hz <= 0 or self.latency_s < 0:
             raise InvalidParameter("vision needs images of >= 8 px, a positive rate, latency >= 0")
         if not 0 <= self.frame_loss < 1 or not 0 < self.threshold < 1 or self.pixel_noise < 0:
             raise InvalidParameter("frame_loss in [0, 1), threshold in (0, 1), noise >= 0")
+        if self.exposure_s < 0 or self.blur_samples < 1 or not 0 <= self.clutter < 1:
+            raise InvalidParameter("exposure >= 0, blur samples >= 1, clutter in [0, 1)")
+        if self.window_px < 2 or self.lost_frames < 0 or not self.max_reprojection_px > 0:
+            raise InvalidParameter("window >= 2 px, lost frames >= 0, reprojection bound > 0")
 
 
 @dataclass(frozen=True)
@@ -68,9 +89,9 @@ class StereoVision:
     """The two cameras of the scene looking at the simulated ball.
 
     Args:
-        sim: the :class:`catchmap.sim.simulation.Simulation`.
-        config: the vision system. mode: ``stereo`` (fast rasterized disc) or ``rendered``
-        (MuJoCo segmentation frames). cameras: camera names in the scene.
+        sim: the :class:`catchmap.sim.simulation.Simulation` (the world the images show).
+        config: the vision system. mode: ``stereo`` (rasterized disc) or ``rendered``
+        (MuJoCo's RGB frames). cameras: camera names in the scene.
     """
 
     def __init__(
@@ -93,6 +114,13 @@ class StereoVision:
         self.names = cameras
         self.rng = np.random.default_rng(config.seed)
         self.ball_geom = sim.model.geom("ball").id
+        self.backgrounds = [
+            background(config.width, config.height, config.clutter, config.distractor, k)
+            for k in range(len(cameras))
+        ]
+        self.detectors = [
+            BallDetector(config.threshold, config.window_px, config.lost_frames) for _ in cameras
+        ]
         self.queue: deque[Measurement] = deque()
         self._period = 1.0 / config.rate_hz
         self._next_exposure = 0.0
@@ -101,29 +129,46 @@ class StereoVision:
             from catchmap.sim.render import _renderer
 
             self._renderer = _renderer(sim.model, config.width, config.height)
-            self._renderer.enable_segmentation_rendering()
 
     def reset(self, seed: int | None = None) -> None:
+        """Before a throw: no frames queued, the detectors searching; ``seed`` reseeds the
+        image noise."""
         self.queue.clear()
         self._next_exposure = float(self.sim.data.time)
+        for detector in self.detectors:
+            detector.reset()
         if seed is not None:
             self.rng = np.random.default_rng(seed)
 
-    def centroid(self, k: int):
-        """Camera k's ball centroid in the current simulation state, or None."""
+    def frame(self, k: int) -> Frame:
+        """Camera k's image of the current simulation state."""
+        cfg = self.config
         if self.mode == "rendered":
-            return self._rendered_centroid(k)
-        cam = self.cameras[k]
-        p = self.sim.ball_position()
-        if self._occluded(cam, p):
-            return None
-        image = disc_image(
-            cam, p, self.sim.ball.radius, self.config.supersample, self.rng, self.config.pixel_noise
-        )
-        if image is None:
-            return None
-        uv = image_moments_centroid(image[0], self.config.threshold, image[1])
-        return uv if uv is not None and cam.in_image(uv) else None
+            return Frame(cfg.width, cfg.height, [], self._ballness(k), cfg.pixel_noise, self.rng)
+        cam, radius = self.cameras[k], self.sim.ball.radius
+        p, v = self.sim.ball_position(), self.sim.ball_velocity()
+        discs = []
+        if not self._occluded(cam, p):
+            for j in range(cfg.blur_samples):
+                lag = cfg.exposure_s * (j / max(cfg.blur_samples - 1, 1))
+                disc = projected_disc(cam, p - v * lag, radius)
+                if disc is not None:
+                    discs.append(disc)
+        back = self.backgrounds[k]
+        return Frame(cfg.width, cfg.height, discs, back, cfg.pixel_noise, self.rng, cfg.supersample)
+
+    def centroid(self, k: int):
+        """A one-shot look: the largest compact blob in camera k's full frame now (no
+        tracking, no motion cue), or None."""
+        frame = self.frame(k)
+        blobs = [
+            b
+            for b in find_blobs(
+                frame.pixels(0, 0, frame.width, frame.height), self.config.threshold
+            )
+            if b.fill >= 0.3
+        ]
+        return max(blobs, key=lambda b: b.area).uv if blobs else None
 
     def _occluded(self, cam: PinholeCamera, p: np.ndarray) -> bool:
         import mujoco
@@ -136,13 +181,14 @@ class StereoVision:
         )
         return hit >= 0 and int(geom[0]) != self.ball_geom and hit < distance - self.sim.ball.radius
 
-    def _rendered_centroid(self, k: int):
+    def _ballness(self, k: int) -> np.ndarray:
+        """Camera k's rendered RGB frame keyed on the ball's colour: (R − max(G, B)) over
+        the ball material's own, so a lit ball pixel is ~1 and grey surfaces 0."""
         self._renderer.update_scene(self.sim.data, camera=self.names[k])
-        seg = self._renderer.render()
-        import mujoco
-
-        mask = (seg[:, :, 0] == self.ball_geom) & (seg[:, :, 1] == int(mujoco.mjtObj.mjOBJ_GEOM))
-        return image_moments_centroid(mask.astype(float), 0.5)
+        rgb = self._renderer.render().astype(float) / 255.0
+        key = rgb[:, :, 0] - np.maximum(rgb[:, :, 1], rgb[:, :, 2])
+        r, g, b, _ = self.sim.model.mat_rgba[self.sim.model.geom_matid[self.ball_geom]]
+        return np.clip(key / (r - max(g, b)), 0.0, 1.5)
 
     def update(self, time_s: float) -> list[Measurement]:
         """Expose frames due by ``time_s`` and return the measurements delivered by then."""
@@ -156,13 +202,15 @@ class StereoVision:
 
     def _expose(self, time_s: float) -> None:
         uvs = []
-        for k in range(len(self.cameras)):
+        for k, detector in enumerate(self.detectors):
             lost = self.config.frame_loss > 0 and self.rng.random() < self.config.frame_loss
-            uvs.append(None if lost else self.centroid(k))
+            uvs.append(None if lost else detector.detect(self.frame(k)))
         seen = [(c, uv) for c, uv in zip(self.cameras, uvs, strict=True) if uv is not None]
         p, rms = (None, float("nan"))
         if len(seen) >= 2:
             p, rms = triangulate([c for c, _ in seen], [uv for _, uv in seen])
+            if not rms <= self.config.max_reprojection_px:
+                p = None
         self.queue.append(Measurement(time_s, time_s + self.config.latency_s, p, tuple(uvs), rms))
 
     def close(self) -> None:

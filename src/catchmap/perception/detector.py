@@ -1,0 +1,124 @@
+"""Finding the ball in images alone: full-frame acquisition, a self-window to track it,
+reacquisition when it is lost. The detector sees frames and its own past, nothing else."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Blob:
+    """A connected set of pixels above the threshold: its intensity-weighted centroid
+    (u, v) [px], its area [px] and how much of its bounding box it fills [-]."""
+
+    uv: np.ndarray
+    area: int
+    fill: float
+
+
+def find_blobs(image: np.ndarray, threshold: float, origin=(0, 0)) -> list[Blob]:
+    """Connected components of the pixels above threshold, with their image moments."""
+    from scipy import ndimage
+
+    mask = image > threshold
+    if not mask.any():
+        return []
+    labels, n = ndimage.label(mask)
+    weights = np.where(mask, image, 0.0)
+    rows, cols = np.indices(image.shape)
+    index = np.arange(1, n + 1)
+    m00 = ndimage.sum(weights, labels, index)
+    mu = ndimage.sum(weights * (cols + 0.5), labels, index) / m00 + origin[0]
+    mv = ndimage.sum(weights * (rows + 0.5), labels, index) / m00 + origin[1]
+    area = ndimage.sum(mask, labels, index)
+    boxes = ndimage.find_objects(labels)
+    blobs = []
+    for k in range(n):
+        box = boxes[k]
+        box_area = (box[0].stop - box[0].start) * (box[1].stop - box[1].start)
+        blobs.append(Blob(np.array([mu[k], mv[k]]), int(area[k]), float(area[k] / box_area)))
+    return blobs
+
+
+class BallDetector:
+    """One camera's ball detector.
+
+    Acquisition searches the full frame for ball-like blobs (compact, not too large) and
+    takes one that moved since the previous frame (a static distractor does not); tracking
+    reads only a window around the position predicted from its last two centroids; after
+    ``lost_frames`` frames without the ball it searches the full frame again.
+
+    Args:
+        threshold: binarization level [fraction of full scale].
+        window_px: half-size of the tracking window [px].
+        lost_frames: frames without the ball before reacquisition.
+        max_area_px: larger blobs are not the ball [px].
+    """
+
+    def __init__(self, threshold=0.5, window_px=8, lost_frames=3, max_area_px=400) -> None:
+        self.threshold, self.window_px = threshold, window_px
+        self.lost_frames, self.max_area_px = lost_frames, max_area_px
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the ball: the next frame is searched whole."""
+        self.track = None  # last centroid [px]
+        self.velocity = np.zeros(2)  # [px/frame]
+        self.misses = 0
+        self._previous: list[Blob] | None = None
+
+    @property
+    def tracking(self) -> bool:
+        return self.track is not None
+
+    def detect(self, frame) -> np.ndarray | None:
+        """The ball's centroid (u, v) [px] in this frame, or None."""
+        if self.track is not None:
+            return self._follow(frame)
+        return self._acquire(frame)
+
+    def _follow(self, frame):
+        predicted = self.track + self.velocity
+        w = self.window_px
+        u0, v0 = int(np.floor(predicted[0])) - w, int(np.floor(predicted[1])) - w
+        origin = (max(u0, 0), max(v0, 0))
+        pixels = frame.pixels(u0, v0, u0 + 2 * w + 1, v0 + 2 * w + 1)
+        near = [
+            b
+            for b in find_blobs(pixels, self.threshold, origin)
+            if b.area <= self.max_area_px and np.linalg.norm(b.uv - predicted) <= w
+        ]
+        if near:
+            best = min(near, key=lambda b: np.linalg.norm(b.uv - predicted))
+            self.velocity, self.track, self.misses = best.uv - self.track, best.uv, 0
+            return best.uv
+        self.misses += 1
+        if self.misses > self.lost_frames:
+            self.reset()
+        else:
+            self.track = predicted  # coast on the prediction for a few frames
+        return None
+
+    def _acquire(self, frame):
+        blobs = [
+            b
+            for b in find_blobs(frame.pixels(0, 0, frame.width, frame.height), self.threshold)
+            if 1 <= b.area <= self.max_area_px and b.fill >= 0.3
+        ]
+        previous, self._previous = self._previous, blobs
+        if previous is None:
+            return None  # one frame cannot tell the ball from a static blob
+        moving = [
+            (b, min(previous, key=lambda p: np.linalg.norm(p.uv - b.uv), default=None))
+            for b in blobs
+        ]
+        moving = [(b, p) for b, p in moving if p is None or np.linalg.norm(p.uv - b.uv) > 0.05]
+        if not moving:
+            return None
+        best, before = max(moving, key=lambda bp: bp[0].area)
+        near_before = before is not None and np.linalg.norm(before.uv - best.uv) <= self.window_px
+        self.velocity = best.uv - before.uv if near_before else np.zeros(2)
+        self.track, self.misses = best.uv, 0
+        return best.uv
