@@ -116,3 +116,29 @@ def test_unreachable_only_when_the_flight_never_crosses_the_surface(rig):
     assert run_throw(Throw(away, p, "away"), rig=rig).reason == "unreachable"
     frozen = run_throw(generate_throws(1, seed=0)[0], controller=HoldPose(Robot()))
     assert frozen.reason != "unreachable"
+
+
+def test_throws_and_eval_take_a_family_and_write_traces(tmp_path, capsys):
+    import json
+
+    from catchmap.__main__ import main
+
+    files = tmp_path / "files"
+    assert (
+        main(["throws", "--n", "2", "--seed", "4", "--scenario", "gust", "--out", str(files)]) == 0
+    )
+    written = sorted(files.glob("*.csv"))
+    assert [p.stem for p in written] == ["gust-seed4-0000", "gust-seed4-0001"]
+    out, trace = tmp_path / "e.json", tmp_path / "trace"
+    argv = ["eval", "--throws", str(files), "--vision", "ideal", "--workers", "1"]
+    assert main([*argv, "--json", str(out), "--trace", str(trace)]) == 0
+    doc = json.loads(out.read_text())
+    for record in doc["throws"]:
+        assert record["replay_error_m"] is not None and record["replay_error_m"] < 1e-3
+        assert record["first_contact_s"] is not None
+        simulated = read_throw(trace / f"{record['name']}.csv")
+        given = read_throw(files / f"{record['name']}.csv")
+        assert simulated.t_s[0] == pytest.approx(given.t_s[0])
+    capsys.readouterr()
+    assert main(["eval", "--throws", str(files), "--scenario", "lob"]) == 1
+    assert "--scenario" in capsys.readouterr().err

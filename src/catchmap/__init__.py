@@ -51,6 +51,7 @@ _API = {
     "BallParams": "catchmap.ball.flight",
     "Scenario": "catchmap.ball.scenarios",
     "generate_throws": "catchmap.ball.scenarios",
+    "SCENARIOS": "catchmap.ball.scenarios",
     "read_throws": "catchmap.ball.throw_file",
     "write_throw": "catchmap.ball.throw_file",
     "BallEstimator": "catchmap.perception.estimator",

@@ -1,3 +1,4 @@
 """Catching measured in simulation: ``episode`` (one throw end to end), ``monitor`` (what
-is measured each step and how a throw is judged), ``record`` (what is kept of a throw),
-``campaign`` (many throws over worker processes), ``stats`` (success intervals, errors)."""
+is measured each step and how a throw is judged), ``cage`` (the hand's cage and closure,
+measured), ``record`` (what is kept of a throw), ``campaign`` (many throws over worker
+processes, traces), ``stats`` (success intervals, errors)."""

@@ -79,6 +79,15 @@ def _write_frames(path: Path, model, log, record) -> None:
     save_png(path, render_strip(model, [log.qpos[k] for k in picks], ("view_far", "view_close")))
 
 
+def _ball_line(ball) -> str:
+    if ball is None:
+        return "the ball: nominal"
+    return (
+        f"the real ball (the estimator assumes the nominal one): C_d {ball.drag_coefficient:.3f}, "
+        f"mass {ball.mass * 1e3:.1f} g, radius {ball.radius * 1e3:.1f} mm"
+    )
+
+
 def _summary_lines(throw, record, feasibility, profile, vision, warnings) -> tuple[str, ...]:
     speed = float(np.linalg.norm(throw.v_release))
     r0 = throw.p_world[0]
@@ -88,10 +97,15 @@ def _summary_lines(throw, record, feasibility, profile, vision, warnings) -> tup
     return (
         f"throw {throw.name}: released at ({r0[0]:.2f}, {r0[1]:.2f}, {r0[2]:.2f}) m at "
         f"{speed:.1f} m/s; arm profile {profile}; vision {vision}",
+        _ball_line(throw.ball),
         feasibility.line(),
         f"{verdict}: motion start t0 = {record.t0_s * 1e3:.0f} ms, catch at "
         f"{record.t_catch_s * 1e3:.0f} ms"
-        + (", held 0.5 s after the arm came to rest" if record.success else ""),
+        + (
+            f" ({record.catch_kind}): caged in the closed hand, the arm at rest for 0.5 s"
+            if record.success
+            else ""
+        ),
         f"at the catch: hand-ball error {record.pos_error_m * 1e3:.1f} mm, relative speed "
         f"{record.rel_speed_mps:.2f} m/s; at first contact {record.contact_speed_mps:.2f} m/s",
         "peak |tau|/tau_max "

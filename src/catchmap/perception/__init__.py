@@ -1,4 +1,6 @@
-"""Seeing the ball, at 1 kHz: ``camera`` (pinhole model), ``image`` (the ball's image and
-its centroid), ``triangulation``, ``stereo`` (the two cameras of the scene, latency, lost
-frames), ``estimator`` (a drag-aware EKF) and ``pipeline`` (what the controller is given:
-the estimate, or with ideal vision the simulation's truth)."""
+"""Seeing the ball, at up to 1 kHz, from images alone: ``camera`` (pinhole model),
+``image`` (image formation: the one place that reads the true ball), ``detector``
+(acquisition, self-window tracking, reacquisition), ``triangulation``, ``stereo`` (the two
+cameras of the scene, latency, lost frames), ``estimator`` (a drag-aware EKF with the
+nominal ball) and ``pipeline`` (what the controller is given: the estimate, or with ideal
+vision the simulation's truth)."""
