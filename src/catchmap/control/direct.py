@@ -20,6 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from catchmap.arm.robot import HAND_OPEN, Q_READY, Robot
+from catchmap.control.guard import Guard
 from catchmap.control.hand import Hand
 from catchmap.control.phases import Brake, FollowThrough
 from catchmap.control.servo import Reference, Servo
@@ -111,6 +112,15 @@ class CatchController:
             from catchmap.mapping.fast import FastMapping
 
             self.fast = FastMapping(self.mapping)
+        self._guard = Guard(
+            _Unguarded(self),
+            robot,
+            self.servo.kd,
+            finger_range(robot),
+            self.q_ready,
+            config.fingers_open,
+            dt_s,
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -127,6 +137,7 @@ class CatchController:
         self._last = None
         self._phase_object = None
         self._hold_q = self.q_ready.copy()
+        self._guard.reset()
 
     @property
     def t_close_s(self) -> float | None:
@@ -134,7 +145,19 @@ class CatchController:
         return self.hand.t_close_s
 
     def step(self, time_s: float, ball: BallState | None, joints: JointState) -> Command:
-        """One control cycle: the torque to apply now and the finger targets."""
+        """One control cycle: the torque to apply now and the finger targets.
+
+        Never raises; the command is finite and within the limits whatever it is given
+        (:class:`catchmap.control.guard.Guard`): a ball state that is not finite or not
+        physical is no measurement, and a joint state that is not finite (or a fault
+        inside) latches gravity compensation with damping (phase ``fault``).
+        """
+        command = self._guard.step(time_s, ball, joints)
+        if self._guard.fault:
+            self.phase, self.failure = "fault", self._guard.fault
+        return command
+
+    def _guarded_step(self, time_s: float, ball: BallState | None, joints: JointState):
         started = self.t0_s is None
         command = self._step(time_s, ball, joints.q, joints.qd)
         fraction, self._catch_fraction = self._catch_fraction, None
@@ -281,3 +304,25 @@ class CatchController:
         self.failure = why
         self._qdd_des = np.zeros(self.robot.nq)
         self._begin_brake(q, qd)
+
+
+class _Unguarded:
+    """The controller's own cycle, as the guard calls it (its state is reset with it)."""
+
+    def __init__(self, controller: CatchController) -> None:
+        self.controller = controller
+
+    def reset(self) -> None:
+        """The controller resets its own state."""
+
+    def step(self, time_s, ball, joints) -> Command:
+        return self.controller._guarded_step(time_s, ball, joints)
+
+
+def finger_range(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """The finger joints' limits in the arm's URDF [rad], (low, high), shape (6,) each."""
+    from catchmap.arm.robot import FINGER_JOINTS, build_full_model
+
+    full = build_full_model(robot.urdf_path)
+    ids = [full.joints[full.getJointId(name)].idx_q for name in FINGER_JOINTS]
+    return full.lowerPositionLimit[ids].copy(), full.upperPositionLimit[ids].copy()

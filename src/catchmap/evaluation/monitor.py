@@ -24,7 +24,7 @@ IMPACT_SPEED_MPS = 1.5
 # The order in which a miss is explained: the first that applies.
 MISS_REASONS = (
     "infeasible",  # the catch needs more joint speed than the limits, for any mapping
-    "mapping",  # the controller gave up (its mapping failed)
+    "mapping",  # the controller gave up (its mapping failed, or it faulted)
     "hit before the catch",  # the ball struck the arm or pedestal before the hand
     "missed",  # the ball never touched the hand
     "dropped from the hand",  # held in the closed cage, then lost

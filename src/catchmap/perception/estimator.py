@@ -31,6 +31,7 @@ class EstimatorConfig:
         confirm_speed_sigma: the track is confirmed when the velocity's standard deviation
             falls below this [m/s]. gate: Mahalanobis² bound for a measurement (3 dof).
         lost_after_s: without a measurement for this long the track is dropped [s].
+        max_predict_s: the furthest ahead of its state the filter answers [s].
     """
 
     meas_sigma_m: float = 0.006
@@ -39,6 +40,7 @@ class EstimatorConfig:
     confirm_speed_sigma: float = 0.3
     gate: float = 16.3  # chi² with 3 dof at 99.9 %
     lost_after_s: float = 0.1
+    max_predict_s: float = 0.5
 
     def __post_init__(self) -> None:
         if (
@@ -49,10 +51,27 @@ class EstimatorConfig:
                 self.confirm_speed_sigma,
                 self.gate,
                 self.lost_after_s,
+                self.max_predict_s,
             )
             <= 0
         ):
             raise InvalidParameter("estimator settings must all be positive")
+
+
+# A measured ball is within this of the world origin, and no faster than this between two
+# samples: [m], [m/s].
+MAX_RANGE_M = 50.0
+MAX_SPEED_MPS = 100.0
+
+
+def _plausible(p_meas) -> np.ndarray | None:
+    """A finite measurement in the scene, else None (no measurement)."""
+    if p_meas is None:
+        return None
+    p = np.asarray(p_meas, dtype=float)
+    if p.shape != (3,) or not np.all(np.isfinite(p)) or np.max(np.abs(p)) > MAX_RANGE_M:
+        return None
+    return p
 
 
 class BallEstimator:
@@ -94,13 +113,22 @@ class BallEstimator:
     def update(self, t_s: float, p_meas: np.ndarray | None) -> bool:
         """Bring the filter to exposure time ``t_s`` and fuse a measurement (None: a lost or
         occluded frame). Returns whether a measurement was accepted."""
-        if p_meas is not None:
-            p_meas = np.asarray(p_meas, dtype=float)
-            if p_meas.shape != (3,) or not np.all(np.isfinite(p_meas)):
-                p_meas = None  # a NaN or inf from the vision is no measurement
+        try:
+            t_s = float(t_s)
+        except (TypeError, ValueError):
+            return False
+        if not np.isfinite(t_s) or (self.t_s is not None and t_s <= self.t_s):
+            self.rejected += 1  # a stamp that is not finite or not after the state's
+            return False
+        p_meas = _plausible(p_meas)
         if self.x is None:
             if p_meas is None:
                 return False
+            self._start(t_s, p_meas)
+            return True
+        if p_meas is not None and self.accepted < 3 and not self._consistent(t_s, p_meas):
+            # Among the first samples, one that implies an impossible speed starts the
+            # track anew: either it or the one before is an outlier.
             self._start(t_s, p_meas)
             return True
         self._predict(t_s - self.t_s)
@@ -119,6 +147,9 @@ class BallEstimator:
         self.x = self.x + K @ y
         self.P = (np.eye(6) - K[:, :3] @ np.eye(3, 6)) @ self.P
         self.P = 0.5 * (self.P + self.P.T)
+        if not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))):
+            self.reset()  # never keep a state that is not finite
+            return False
         self.t_last_meas = t_s
         self.accepted += 1
         if (
@@ -134,6 +165,11 @@ class BallEstimator:
         self.t_s = self.t_last_meas = t_s
         self.accepted = 1
 
+    def _consistent(self, t_s: float, p: np.ndarray) -> bool:
+        """Whether a measurement could follow the last one (speed below MAX_SPEED_MPS)."""
+        speed = np.linalg.norm(p - self.x[:3]) / max(t_s - self.t_s, 1e-6)
+        return bool(speed <= MAX_SPEED_MPS)
+
     def _check_lost(self, t_s):
         if self.t_last_meas is not None and t_s - self.t_last_meas > self.config.lost_after_s:
             self.reset()
@@ -141,12 +177,15 @@ class BallEstimator:
     # --- output ----------------------------------------------------------------------------
 
     def state_at(self, time_s: float) -> BallState:
-        """The ball's state predicted to ``time_s`` (latency compensated); invalid until the
-        track is confirmed."""
+        """The ball's state predicted to ``time_s`` (latency compensated). Invalid until the
+        track is confirmed, and for a time it cannot answer: before the state's own time
+        (the filter does not keep its past) or more than ``max_predict_s`` after it."""
+        nan = np.full(3, np.nan)
         if self.x is None or not self.confirmed:
-            nan = np.full(3, np.nan)
             return BallState(time_s, nan, nan, nan, False)
         dt = time_s - self.t_s
+        if not (-1e-9 <= dt <= self.config.max_predict_s):
+            return BallState(time_s, nan, nan, nan, False)
         if dt > 0:
             _, p, v = integrate_flight(
                 self.x[:3], self.x[3:], dt, dt_s=dt, substeps=2, ball=self.ball

@@ -1,0 +1,155 @@
+"""What makes a controller safe to put on a real arm, whatever it is given.
+
+:class:`Guard` wraps any :class:`catchmap.control.types.Controller`: inputs that are not
+finite or not physical are not passed on (a ball state with NaN, inf or absurd values is
+no measurement; a time that is not finite or goes backwards is replaced by the last time
+plus one period); a joint state that is not finite, or an exception from the controller,
+latches a documented safe behaviour for the rest of the throw (gravity compensation with
+joint damping at the measured pose, or at the last valid one); and every command leaves
+finite, within the torque limits, with finite finger targets within their range. So
+``step()`` never raises and never commands NaN.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from catchmap.control.types import BallState, Command, JointState
+
+# Beyond these the inputs are not a ball in flight or an arm: [m], [m/s], [m/s²].
+MAX_BALL_POSITION_M = 50.0
+MAX_BALL_SPEED_MPS = 100.0
+MAX_BALL_ACCEL_MPS2 = 1000.0
+# A joint angle or speed beyond these is a sensor fault: [rad], [rad/s].
+MAX_JOINT_ANGLE_RAD = 2 * np.pi
+MAX_JOINT_SPEED_RAD_S = 200.0
+
+
+def sane_ball(ball: BallState | None) -> BallState | None:
+    """The ball state if it is a valid, finite, physical measurement, else None."""
+    if ball is None or not getattr(ball, "valid", False):
+        return None
+    try:
+        p, v, a = (np.asarray(x, dtype=float).reshape(3) for x in (ball.p, ball.v, ball.a))
+        t = float(ball.t_s)
+    except (TypeError, ValueError, AttributeError):
+        return None
+    values = np.concatenate([p, v, a, [t]])
+    if not np.all(np.isfinite(values)):
+        return None
+    if (
+        np.max(np.abs(p)) > MAX_BALL_POSITION_M
+        or np.max(np.abs(v)) > MAX_BALL_SPEED_MPS
+        or np.max(np.abs(a)) > MAX_BALL_ACCEL_MPS2
+    ):
+        return None
+    return BallState(t, p, v, a, True)
+
+
+def sane_joints(joints: JointState, nq: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """(q, qd) if the joint state is finite and physical, else None."""
+    try:
+        q = np.asarray(joints.q, dtype=float).reshape(nq)
+        qd = np.asarray(joints.qd, dtype=float).reshape(nq)
+    except (TypeError, ValueError, AttributeError):
+        return None
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        return None
+    if np.max(np.abs(q)) > MAX_JOINT_ANGLE_RAD or np.max(np.abs(qd)) > MAX_JOINT_SPEED_RAD_S:
+        return None
+    return q, qd
+
+
+class Guard:
+    """A controller made safe by construction (see the module's docstring).
+
+    Args:
+        controller: the controller to guard (``reset()``, ``step()``).
+        robot: the arm: its limits, its gravity torque.
+        kd: joint damping of the safe behaviour [N m s/rad], shape (m,).
+        finger_range: (low, high) of the finger targets [rad], shape (6,) each.
+        q_safe: the pose assumed before any valid joint state [rad].
+        fingers_safe: the finger targets before any command [rad], shape (6,).
+        dt_s: the control period [s].
+    """
+
+    def __init__(
+        self, controller, robot, kd, finger_range, q_safe, fingers_safe, dt_s: float = 1e-3
+    ):
+        self.controller, self.robot, self.dt_s = controller, robot, dt_s
+        self.fingers_safe = np.asarray(fingers_safe, dtype=float)
+        self.kd = np.asarray(kd, dtype=float)
+        self.finger_low, self.finger_high = (np.asarray(x, dtype=float) for x in finger_range)
+        self.q_safe = np.asarray(q_safe, dtype=float)
+        self.reset()
+
+    def reset(self) -> None:
+        self.controller.reset()
+        self.fault = ""
+        self._t_last = None
+        self._q_last = self.q_safe.copy()
+        self._command_last: Command | None = None
+
+    def step(self, time_s, ball, joints) -> Command:
+        t = self._time(time_s)
+        measured = sane_joints(joints, self.robot.nq)
+        if measured is None:
+            self.fault = self.fault or "joint state not finite or not physical"
+            return self._safe(t, self._q_last, np.zeros(self.robot.nq))
+        q, qd = measured
+        self._q_last = q
+        if self.fault:
+            return self._safe(t, q, qd)
+        try:
+            command = self.controller.step(t, sane_ball(ball), JointState(q, qd))
+            command = self._checked(command)
+        except Exception as exc:  # the control loop must go on, safely
+            self.fault = f"controller raised {type(exc).__name__}: {exc}"
+            return self._safe(t, q, qd)
+        self._command_last = command
+        return command
+
+    def _time(self, time_s) -> float:
+        try:
+            t = float(time_s)
+        except (TypeError, ValueError):
+            t = float("nan")
+        if self._t_last is not None and not (np.isfinite(t) and t > self._t_last):
+            t = self._t_last + self.dt_s
+        elif self._t_last is None and not np.isfinite(t):
+            t = 0.0
+        self._t_last = t
+        return t
+
+    def _checked(self, command: Command) -> Command:
+        """The command, or an exception if it is not finite (the guard then takes over)."""
+        tau = np.asarray(command.tau, dtype=float).reshape(self.robot.nq)
+        fingers = np.asarray(command.q_fingers, dtype=float).reshape(self.finger_low.shape)
+        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(fingers))):
+            raise FloatingPointError("the command is not finite")
+        q_des = np.nan_to_num(np.asarray(command.q_des, dtype=float))
+        qd_des = np.nan_to_num(np.asarray(command.qd_des, dtype=float))
+        return replace(
+            command,
+            tau=np.clip(tau, -self.robot.tau_max, self.robot.tau_max),
+            q_fingers=np.clip(fingers, self.finger_low, self.finger_high),
+            q_des=q_des,
+            qd_des=qd_des,
+        )
+
+    def _safe(self, t: float, q: np.ndarray, qd: np.ndarray) -> Command:
+        """Gravity compensation and joint damping at q: the arm slows to rest where it is."""
+        tau = np.nan_to_num(self.robot.gravity(q)) - self.kd * qd
+        tau = np.clip(np.nan_to_num(tau), -self.robot.tau_max, self.robot.tau_max)
+        last = self._command_last
+        fingers = last.q_fingers if last is not None else self.fingers_safe
+        return Command(
+            tau,
+            np.clip(fingers, self.finger_low, self.finger_high),
+            "fault",
+            q.copy(),
+            np.zeros(self.robot.nq),
+            failure=self.fault,
+        )

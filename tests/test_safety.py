@@ -1,0 +1,180 @@
+"""A controller safe to put on a real arm: whatever it is given, step() never raises and
+commands finite torques within the limits and finite finger targets."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from catchmap.arm.robot import Q_READY, Robot
+from catchmap.ball.flight import acceleration
+from catchmap.ball.scenarios import generate_throws
+from catchmap.control.direct import CatchController
+from catchmap.control.types import BallState, JointState
+from catchmap.mapping.learned import load_default_mapping
+
+ROBOT = Robot()
+CONTROLLER = CatchController(ROBOT, load_default_mapping(ROBOT))
+THROW = generate_throws(1, seed=0)[0]
+V0 = THROW.v_release
+
+bad_float = st.sampled_from([np.nan, np.inf, -np.inf, 1e300, -1e300, 0.0])
+vector = st.one_of(
+    st.tuples(*[st.floats(-5, 5)] * 3).map(np.array),
+    st.tuples(bad_float, st.floats(-5, 5), st.floats(-5, 5)).map(np.array),
+    st.just(np.full(3, 1e9)),
+)
+
+
+@st.composite
+def ball_states(draw, k):
+    kind = draw(st.sampled_from(["flight", "flight", "none", "invalid", "garbage", "jump"]))
+    t = draw(st.sampled_from([k * 1e-3, k * 1e-3, 0.0, -1.0, np.nan, 1e9]))
+    if kind == "none":
+        return None
+    k_flight = min(k, len(THROW.t_s) - 1)
+    p = THROW.p_world[k_flight]
+    if kind == "flight":
+        return BallState(t, p, V0, acceleration(V0))
+    if kind == "invalid":
+        return BallState(t, np.full(3, np.nan), np.full(3, np.nan), np.full(3, np.nan), False)
+    if kind == "jump":
+        return BallState(t, p + draw(vector), V0 * draw(st.floats(-3, 3)), acceleration(V0))
+    return BallState(t, draw(vector), draw(vector), draw(vector), True)
+
+
+@st.composite
+def joint_states(draw):
+    kind = draw(st.sampled_from(["ready", "ready", "noisy", "bad", "beyond"]))
+    q, qd = Q_READY.copy(), np.zeros(4)
+    if kind == "noisy":
+        q = q + np.array(draw(st.tuples(*[st.floats(-0.5, 0.5)] * 4)))
+        qd = np.array(draw(st.tuples(*[st.floats(-30, 30)] * 4)))
+    elif kind == "bad":
+        q[draw(st.integers(0, 3))] = draw(bad_float)
+        qd[draw(st.integers(0, 3))] = draw(bad_float)
+    elif kind == "beyond":
+        q = q + np.array(draw(st.tuples(*[st.floats(-4, 4)] * 4)))
+    return JointState(q, qd)
+
+
+@st.composite
+def episodes(draw):
+    n = draw(st.integers(60, 120))
+    return [(k, draw(ball_states(k)), draw(joint_states())) for k in range(n)]
+
+
+CYCLES = {"n": 0}
+
+
+@settings(max_examples=180, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(episodes())
+def test_step_never_raises_and_commands_stay_finite_and_within_limits(episode):
+    CONTROLLER.reset()
+    for k, ball, joints in episode:
+        time_s = ball.t_s if ball is not None and k % 7 == 3 else k * 1e-3
+        command = CONTROLLER.step(time_s, ball, joints)
+        assert np.all(np.isfinite(command.tau)), command
+        assert np.all(np.abs(command.tau) <= ROBOT.tau_max + 1e-9)
+        assert np.all(np.isfinite(command.q_fingers))
+        assert np.all(np.isfinite(command.q_des)) and np.all(np.isfinite(command.qd_des))
+        CYCLES["n"] += 1
+
+
+def test_the_property_test_ran_ten_thousand_cycles():
+    # Runs after the property test (file order): its examples drove this many cycles.
+    assert CYCLES["n"] >= 10_000, CYCLES["n"]
+
+
+def _track(controller, ball_at, steps):
+    controller.reset()
+    commands = []
+    for k in range(steps):
+        commands.append(
+            controller.step(k * 1e-3, ball_at(k), JointState(Q_READY.copy(), np.zeros(4)))
+        )
+    return commands
+
+
+def test_a_joint_state_that_is_not_finite_latches_a_safe_hold():
+    controller = CatchController(ROBOT, load_default_mapping(ROBOT))
+    command = controller.step(0.0, None, JointState(np.full(4, np.nan), np.zeros(4)))
+    assert command.phase == "fault" and "joint state" in command.failure
+    np.testing.assert_allclose(command.tau, ROBOT.gravity(Q_READY), atol=1e-9)
+    later = controller.step(0.001, None, JointState(Q_READY.copy(), np.zeros(4)))
+    assert later.phase == "fault", "a fault holds until the next reset"
+    controller.reset()
+    assert controller.step(0.002, None, JointState(Q_READY.copy(), np.zeros(4))).phase == "wait"
+
+
+def test_a_nan_velocity_with_valid_true_is_no_measurement():
+    controller = CatchController(ROBOT, load_default_mapping(ROBOT))
+    p = THROW.p_world[0]
+    bad = BallState(0.0, p, np.array([np.nan, 0.0, 0.0]), np.zeros(3))
+    command = controller.step(0.0, bad, JointState(Q_READY.copy(), np.zeros(4)))
+    assert command.phase == "wait" and np.all(np.isfinite(command.tau))
+
+
+def test_a_ball_first_seen_on_the_catching_surface_does_not_raise():
+    controller = CatchController(ROBOT, load_default_mapping(ROBOT))
+    near = BallState(
+        0.0, ROBOT.catch_position(np.array([0.0, 0.5, 0.0, np.pi / 2])), V0, acceleration(V0)
+    )
+    command = controller.step(0.0, near, JointState(Q_READY.copy(), np.zeros(4)))
+    assert np.all(np.isfinite(command.tau)) and np.all(np.abs(command.tau) <= ROBOT.tau_max)
+    assert command.failure or command.phase == "track"
+
+
+@pytest.mark.parametrize("speed", [1e3, 1e5])
+def test_a_huge_ball_velocity_does_not_break_the_controller(speed):
+    controller = CatchController(ROBOT, load_default_mapping(ROBOT))
+    ball = BallState(0.0, THROW.p_world[0], np.array([-speed, 0.0, 0.0]), np.zeros(3))
+    command = controller.step(0.0, ball, JointState(Q_READY.copy(), np.zeros(4)))
+    assert np.all(np.isfinite(command.tau)) and np.all(np.abs(command.tau) <= ROBOT.tau_max)
+
+
+def _estimator_on(states, corrupt):
+    from catchmap.perception.estimator import BallEstimator
+
+    estimator = BallEstimator()
+    for k in range(len(states.t_s)):
+        t, p = corrupt(k, states.t_s[k], states.p[k])
+        estimator.update(t, p)
+    return estimator
+
+
+@pytest.fixture(scope="module")
+def states():
+    from catchmap.ball.flight import flight_states
+
+    return flight_states(THROW)
+
+
+def test_an_outlier_among_the_first_samples_does_not_poison_the_track(states):
+    def corrupt(k, t, p):
+        return t, p + (np.array([1000.0, 0, 0]) if k == 1 else 0.0)
+
+    estimator = _estimator_on(states, corrupt)
+    assert estimator.confirmed and np.all(np.isfinite(estimator.x))
+    est = estimator.state_at(states.t_s[-1])
+    assert est.valid and np.linalg.norm(est.p - states.p[-1]) < 0.02
+
+
+def test_stamps_out_of_order_are_rejected_and_the_track_stays_right(states):
+    def corrupt(k, t, p):
+        return (t - 0.002, p) if k % 10 == 5 else (t, p)
+
+    estimator = _estimator_on(states, corrupt)
+    assert estimator.confirmed and estimator.rejected > 0
+    est = estimator.state_at(states.t_s[-1])
+    assert est.valid and np.linalg.norm(est.p - states.p[-1]) < 0.02
+
+
+def test_state_at_refuses_what_it_cannot_answer(states):
+    estimator = _estimator_on(states, lambda k, t, p: (t, p))
+    t = estimator.t_s
+    assert estimator.state_at(t).valid
+    assert not estimator.state_at(t - 0.05).valid, "the past is not kept"
+    assert not estimator.state_at(t + 10.0).valid, "too far ahead"
+    assert not estimator.state_at(float("nan")).valid
+    assert estimator.update(float("nan"), states.p[0]) is False
