@@ -49,3 +49,32 @@ def test_user_errors_are_one_line_and_exit_non_zero(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["demo", "--profile", "turbo"])
     assert exc.value.code != 0
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["eval", "--seed", "-1"], "--seed"),
+        (["throws", "--seed", "-1", "--out", "x"], "--seed"),
+        (["eval", "--workers", "-3"], "--workers"),
+        (["eval", "--vision", "stereo", "--pixel-noise", "nan"], "--pixel-noise"),
+        (["eval", "--vision", "stereo", "--latency", "1e9"], "--latency"),
+        (["eval", "--vision", "stereo", "--fps", "10"], "--fps"),
+        (["eval", "--vision", "ideal", "--pixel-noise", "0.1"], "--vision ideal"),
+        (["eval", "--vision", "ideal", "--distractor"], "--vision ideal"),
+        (["eval", "--json", "/nonexistent-folder/e.json"], "--json"),
+    ],
+)
+def test_flags_out_of_range_or_meaningless_are_refused_in_one_line(argv, says, capsys):
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip()
+    assert says in err and "\n" not in err and "Traceback" not in err
+
+
+def test_n_with_throws_is_refused(tmp_path, capsys):
+    from catchmap.ball.scenarios import generate_throws
+    from catchmap.ball.throw_file import write_throw
+
+    write_throw(tmp_path / "a.csv", generate_throws(1, seed=0)[0])
+    assert main(["eval", "--throws", str(tmp_path), "--n", "5"]) == 1
+    assert "--n" in capsys.readouterr().err
