@@ -240,6 +240,5 @@ def flight_states(
         return fly(throw, float(throw.t_s[-1] - throw.t_s[0]), 1.0 / rate_hz)
     from catchmap.ball.replay import Replay
 
-    replay = Replay(throw)
-    t, p, v = replay.grid(1.0 / rate_hz)
+    t, p, v, _ = Replay(throw).grid(1.0 / rate_hz)
     return FlightStates(t, p, v, acceleration(v, ball))

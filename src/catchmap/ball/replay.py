@@ -37,6 +37,7 @@ class Replay:
         return self.spline(t_s), self.spline(t_s, 1), self.spline(t_s, 2)
 
     def grid(self, dt_s: float):
-        """Times t_start + k dt_s up to t_end [s], and positions and velocities there."""
+        """Times t_start + k dt_s up to t_end [s], and positions [m], velocities [m/s] and
+        accelerations [m/s²] there."""
         t = self.t_start + dt_s * np.arange(int(np.floor((self.t_end - self.t_start) / dt_s)) + 1)
-        return t, self.spline(t), self.spline(t, 1)
+        return (t, *self.state(t))

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from catchmap.arm.robot import HAND_OPEN, Robot
+from catchmap.arm.robot import Robot
 from catchmap.control.types import BallState, Command
 from catchmap.evaluation.cage import Cage
 
@@ -59,7 +59,6 @@ class Monitor:
         self._est_now = (nan, nan)
         self._rel_prev = self._rel_now = None
         self.t0_s = self.t_catch_s = self.t_rest_s = None
-        self.closed = False
         self.failure = ""
         self.cage = Cage(sim.model)
         self.t_first_hand_s = None
@@ -113,8 +112,6 @@ class Monitor:
             self.t_rest_s = t
         if command.catch_fraction is not None and self.t_catch_s is None:
             self.t_catch_s = t
-        # Closing was commanded: a finger target left the open hand the throw started with.
-        self.closed |= not np.array_equal(command.q_fingers, HAND_OPEN)
         self.failure = self.failure or command.failure
 
     def _at_catch(self, fraction: float) -> None:

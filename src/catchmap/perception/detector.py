@@ -18,6 +18,10 @@ class Blob:
     fill: float
 
 
+# A ball's image fills at least this share of its bounding box (a disc fills π/4) [-].
+MIN_FILL = 0.3
+
+
 def find_blobs(image: np.ndarray, threshold: float, origin=(0, 0)) -> list[Blob]:
     """Connected components of the pixels above threshold, with their image moments."""
     from scipy import ndimage
@@ -105,7 +109,7 @@ class BallDetector:
         blobs = [
             b
             for b in find_blobs(frame.pixels(0, 0, frame.width, frame.height), self.threshold)
-            if 1 <= b.area <= self.max_area_px and b.fill >= 0.3
+            if 1 <= b.area <= self.max_area_px and b.fill >= MIN_FILL
         ]
         previous, self._previous = self._previous, blobs
         if previous is None:

@@ -19,7 +19,7 @@ import numpy as np
 
 from catchmap.errors import InvalidParameter
 from catchmap.perception.camera import PinholeCamera
-from catchmap.perception.detector import BallDetector, find_blobs
+from catchmap.perception.detector import MIN_FILL, BallDetector, find_blobs
 from catchmap.perception.image import Frame, background, projected_disc
 from catchmap.perception.triangulation import triangulate
 
@@ -166,7 +166,7 @@ class StereoVision:
             for b in find_blobs(
                 frame.pixels(0, 0, frame.width, frame.height), self.config.threshold
             )
-            if b.fill >= 0.3
+            if b.fill >= MIN_FILL
         ]
         return max(blobs, key=lambda b: b.area).uv if blobs else None
 

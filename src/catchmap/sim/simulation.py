@@ -201,8 +201,7 @@ class _ReplayGrid:
 
         replay = Replay(throw)
         self.t0, self.dt_s = replay.t_start, dt_s
-        t = replay.t_start + dt_s * np.arange(int((replay.t_end - replay.t_start) / dt_s) + 1)
-        self.p, self.v, a = replay.state(t)
+        _, self.p, self.v, a = replay.grid(dt_s)
         # The constant acceleration that carries the ball from each step's state to the next
         # step's position: MuJoCo's step then lands on the flight, whatever its curvature.
         self.a = a.copy()
