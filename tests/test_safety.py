@@ -78,6 +78,9 @@ def test_step_never_raises_and_commands_stay_finite_and_within_limits(episode):
         assert np.all(np.abs(command.tau) <= ROBOT.tau_max + 1e-9)
         assert np.all(np.isfinite(command.q_fingers))
         assert np.all(np.isfinite(command.q_des)) and np.all(np.isfinite(command.qd_des))
+        # The reference never leaves the joint limits, nor the speed limits.
+        assert np.all(command.q_des >= ROBOT.q_min) and np.all(command.q_des <= ROBOT.q_max)
+        assert np.all(np.abs(command.qd_des) <= ROBOT.qd_max + 1e-9)
         CYCLES["n"] += 1
 
 

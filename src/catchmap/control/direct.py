@@ -5,6 +5,9 @@
 whatever sees the ball (the simulation's truth, or cameras and an estimator); the controller
 does not know which.
 
+Every reference passes :class:`catchmap.control.limits.LimitShield` on its way to the
+servo: it never leaves the joint limits and keeps the distance it needs to stop.
+
 Phases: ``wait`` (no ball yet: hold the ready pose), ``track`` (from t0, when the ball is
 first available: the mapping with its start correction), ``follow`` (from the catch, when
 q_c,i reaches q_alpha: :class:`catchmap.control.phases.FollowThrough`), ``brake``
@@ -22,6 +25,7 @@ import numpy as np
 from catchmap.arm.robot import HAND_OPEN, Q_READY, Robot
 from catchmap.control.guard import Guard
 from catchmap.control.hand import Hand
+from catchmap.control.limits import LimitShield, braking_deceleration
 from catchmap.control.phases import Brake, FollowThrough
 from catchmap.control.servo import Reference, Servo
 from catchmap.control.types import BallState, Command, JointState
@@ -53,6 +57,12 @@ class ControllerConfig:
             the follow-through cannot be used) may plan with.
         brake_jerk: jerk limit of the joint-space brake [rad/s³].
         hand: False keeps the fingers open (an experiment without a hand).
+        lost_ball_s: while tracking, a ball unseen (no valid state) this long makes the
+            controller brake and give up the catch [s].
+        decline_ratio: a mapping whose feed-forward torque asks more than this multiple of
+            a joint's torque limit (a start correction too large for the arm: the ball first
+            seen too close to the catching surface) is declined: the arm brakes, and the
+            failure says ``declined`` (learning excludes such throws by the same measure).
     """
 
     kp: tuple[float, ...] = (2500.0, 2500.0, 900.0, 900.0)
@@ -66,6 +76,8 @@ class ControllerConfig:
     brake_torque_fraction: float = 0.8
     brake_jerk: float = 2.0e5
     hand: bool = True
+    lost_ball_s: float = 0.03
+    decline_ratio: float = 3.0
 
 
 class CatchController:
@@ -107,6 +119,8 @@ class CatchController:
             config.hand,
             dt_s,
         )
+        decel = braking_deceleration(robot, config.brake_torque_fraction)
+        self.shield = LimitShield(robot, decel, dt_s)
         self.fast = None
         if use_fast:
             from catchmap.mapping.fast import FastMapping
@@ -137,6 +151,8 @@ class CatchController:
         self._last = None
         self._phase_object = None
         self._hold_q = self.q_ready.copy()
+        self._t_ball = None
+        self.shield.reset()
         self._guard.reset()
 
     @property
@@ -173,11 +189,15 @@ class CatchController:
         if self.phase == "wait" and ball is not None and ball.valid:
             self._start(time_s, ball, q, qd)
         if self.phase == "track":
-            if ball is None or not ball.valid:
+            if ball is not None and ball.valid:
+                command = self._track(time_s, ball, q, qd)
+            elif time_s - self._t_ball > self.config.lost_ball_s:
+                self._fail(q, qd, f"ball lost for {1e3 * (time_s - self._t_ball):.0f} ms")
+                command = None
+            else:
                 # No new measurement: keep the last desired motion (a real system would
                 # predict; the estimator does that before the controller sees it).
-                return self._track_command(q, qd)
-            command = self._track(time_s, ball, q, qd)
+                command = self._track_command(q, qd)
             if command is not None:
                 return command
         if self.phase == "follow":
@@ -202,7 +222,7 @@ class CatchController:
         self._q_warm = state0.q_map
         if self.fast is not None:
             self.fast.start(self.alpha, self._q_warm)
-        self.t0_s = time_s
+        self.t0_s = self._t_ball = time_s
         self.phase = "track"
 
     def _mapping_cycle(self, ball, q, qd):
@@ -232,6 +252,17 @@ class CatchController:
         if cycle is None:
             return None
         q_d, qd_d, tau_d, s, s_dot = cycle
+        self._t_ball = time_s
+        demand = np.abs(tau_d) / self.robot.tau_max
+        if not np.max(demand) <= self.config.decline_ratio:
+            joint = int(np.nanargmax(demand)) + 1
+            self._fail(
+                q,
+                qd,
+                f"declined: the mapping asks {np.max(demand):.1f}x J{joint}'s torque limit "
+                f"(more than {self.config.decline_ratio:g}x)",
+            )
+            return None
         self._last = (q_d.copy(), qd_d.copy(), tau_d.copy())
         # Close the hand at the predicted catch time less the fingers' closing time.
         if s_dot > 0:
@@ -247,8 +278,11 @@ class CatchController:
 
     def _track_command(self, q, qd) -> Command:
         q_d, qd_d, tau_d = self._last
-        tau = self.servo.torque(tau_d, q_d, qd_d, q, qd)
-        return Command(tau, self.hand.targets(), "track", q_d, qd_d)
+        ref, shaped = self.shield.shape(Reference(q_d, qd_d, self._qdd_des))
+        if shaped:
+            tau_d = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
+        tau = self.servo.torque(tau_d, ref.q, ref.qd, q, qd)
+        return Command(tau, self.hand.targets(), "track", ref.q, ref.qd)
 
     # --- after the catch -----------------------------------------------------------------
 
@@ -289,6 +323,7 @@ class CatchController:
     def _reference_command(self, time_s, ref: Reference, q, qd) -> Command:
         """Computed torque on a phase's reference; at the phase's end, rest begins."""
         name = self._phase_object.name
+        ref, _ = self.shield.shape(ref)
         if self._phase_object.finished:
             self.phase, self.t_rest_s, self._hold_q = "hold", time_s, ref.q
         tau_ff = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
@@ -297,8 +332,13 @@ class CatchController:
 
     def _hold(self, q, qd) -> Command:
         zero = np.zeros(self.robot.nq)
-        tau = self.servo.torque(self.robot.gravity(q), self._hold_q, zero, q, qd)
-        return Command(tau, self.hand.targets(), self.phase, self._hold_q.copy(), zero)
+        ref, shaped = self.shield.shape(Reference(self._hold_q, zero, zero))
+        if shaped:
+            tau_ff = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
+        else:
+            tau_ff = self.robot.gravity(q)
+        tau = self.servo.torque(tau_ff, ref.q, ref.qd, q, qd)
+        return Command(tau, self.hand.targets(), self.phase, ref.q.copy(), ref.qd)
 
     def _fail(self, q, qd, why: str) -> None:
         self.failure = why

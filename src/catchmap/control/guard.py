@@ -149,7 +149,7 @@ class Guard:
             tau,
             np.clip(fingers, self.finger_low, self.finger_high),
             "fault",
-            q.copy(),
+            np.clip(q, self.robot.q_min, self.robot.q_max),
             np.zeros(self.robot.nq),
             failure=self.fault,
         )

@@ -24,7 +24,8 @@ IMPACT_SPEED_MPS = 1.5
 # The order in which a miss is explained: the first that applies.
 MISS_REASONS = (
     "infeasible",  # the catch needs more joint speed than the limits, for any mapping
-    "mapping",  # the controller gave up (its mapping failed, or it faulted)
+    "declined",  # the controller declined the catch as beyond the arm's limits
+    "mapping",  # the controller gave up (its mapping failed, the ball was lost, a fault)
     "hit before the catch",  # the ball struck the arm or pedestal before the hand
     "missed",  # the ball never touched the hand
     "dropped from the hand",  # held in the closed cage, then lost
@@ -187,6 +188,7 @@ class Monitor:
             return True, ""
         applies = {
             "infeasible": catch_speed_ratio > 1.0,
+            "declined": self.failure.startswith("declined"),
             "mapping": bool(self.failure),
             "hit before the catch": self.touched_other_first,
             "missed": not self.touched_hand,

@@ -1,0 +1,139 @@
+"""Joint limits as a hard constraint: references never leave them, the arm brakes in time,
+a lost ball is given up after a stated time, a catch beyond the limits is declined."""
+
+import numpy as np
+import pytest
+
+from catchmap.arm.robot import Q_READY, Robot
+from catchmap.ball.flight import acceleration
+from catchmap.ball.scenarios import generate_throws
+from catchmap.control.direct import CatchController, ControllerConfig
+from catchmap.control.limits import LIMIT_MARGIN_RAD, LimitShield, braking_deceleration
+from catchmap.control.servo import Reference
+from catchmap.control.types import BallState, JointState
+from catchmap.mapping.learned import load_default_mapping
+
+ROBOT = Robot()
+DECEL = braking_deceleration(ROBOT, 0.8)
+
+
+def _ramp_into_the_upper_limit(shield, joint, speed, steps):
+    """A reference moving at ``speed`` through J``joint``'s upper limit and back."""
+    shaped = []
+    q = Q_READY.copy()
+    for k in range(steps):
+        t = k * 1e-3
+        q_raw = Q_READY.copy()
+        q_raw[joint] = ROBOT.q_max[joint] - 0.6 + speed * t - 0.5 * 4.0 * speed * t**2
+        qd_raw = np.zeros(4)
+        qd_raw[joint] = speed - 4.0 * speed * t
+        ref, _ = shield.shape(Reference(q_raw, qd_raw, np.zeros(4)))
+        shaped.append((q_raw.copy(), ref))
+        q = ref.q
+    return shaped, q
+
+
+def test_the_shield_passes_a_safe_reference_unchanged():
+    shield = LimitShield(ROBOT, DECEL, 1e-3)
+    ref = Reference(Q_READY.copy(), np.array([0.1, -0.1, 0.0, 0.2]), np.ones(4))
+    out, shaped = shield.shape(ref)
+    assert out is ref and not shaped
+
+
+def test_a_reference_into_a_limit_stops_before_it_and_rejoins_when_it_comes_back():
+    shield = LimitShield(ROBOT, DECEL, 1e-3)
+    joint = 3
+    shaped, _ = _ramp_into_the_upper_limit(shield, joint, speed=5.0, steps=500)
+    raw_peak = max(raw[joint] for raw, _ in shaped)
+    assert raw_peak > ROBOT.q_max[joint], "the test must drive the raw reference over"
+    q = np.array([ref.q[joint] for _, ref in shaped])
+    qd = np.array([ref.qd[joint] for _, ref in shaped])
+    assert q.max() <= ROBOT.q_max[joint] - LIMIT_MARGIN_RAD + 1e-12
+    # Held back, it brakes no harder than the shield's deceleration: it saw the limit in
+    # time (position-aware), and rests at the margin until the raw reference returns.
+    held = np.array([ref.q[joint] != raw[joint] for raw, ref in shaped])
+    assert held.sum() > 10
+    assert np.max(np.abs(np.diff(qd)[held[1:]])) <= DECEL[joint] * 1e-3 + 1e-9
+    assert qd[np.argmax(q)] == 0.0
+    # At the end the raw reference is back inside, heading away: the shield follows it.
+    last_raw, last_ref = shaped[-1]
+    np.testing.assert_allclose(last_ref.q, last_raw)
+    assert not shield.engaged.any()
+
+
+def test_reference_speeds_are_clipped_to_the_limits():
+    shield = LimitShield(ROBOT, DECEL, 1e-3)
+    ref, shaped = shield.shape(Reference(Q_READY.copy(), 2.0 * ROBOT.qd_max, np.zeros(4)))
+    assert shaped and np.all(np.abs(ref.qd) <= ROBOT.qd_max)
+
+
+def test_a_reference_starting_beyond_a_limit_is_brought_inside():
+    shield = LimitShield(ROBOT, DECEL, 1e-3)
+    q = ROBOT.q_max + 0.5
+    ref, shaped = shield.shape(Reference(q, np.full(4, 3.0), np.zeros(4)))
+    assert shaped and np.all(ref.q <= ROBOT.q_max) and np.all(ref.q >= ROBOT.q_min)
+
+
+def _run(controller, ball_at, steps, joints=None):
+    controller.reset()
+    commands = []
+    for k in range(steps):
+        state = joints(k) if joints else JointState(Q_READY.copy(), np.zeros(4))
+        commands.append(controller.step(k * 1e-3, ball_at(k), state))
+    return commands
+
+
+@pytest.fixture(scope="module")
+def controller():
+    return CatchController(ROBOT, load_default_mapping(ROBOT))
+
+
+@pytest.fixture(scope="module")
+def throw():
+    return generate_throws(1, seed=0)[0]
+
+
+def _ball(throw, k):
+    v = throw.v_release
+    return BallState(throw.t_s[k], throw.p_world[k], v, acceleration(v))
+
+
+def test_a_ball_lost_while_tracking_is_given_up_after_the_stated_time(controller, throw):
+    lost_at = 40
+    commands = _run(controller, lambda k: _ball(throw, k) if k < lost_at else None, 120)
+    timeout_steps = round(ControllerConfig().lost_ball_s / 1e-3)
+    # The last ball is seen on cycle lost_at - 1; the stale reference is kept meanwhile.
+    assert commands[lost_at + timeout_steps - 2].phase == "track"
+    given_up = commands[lost_at + timeout_steps + 1]
+    assert given_up.phase in ("brake", "hold") and "ball lost" in given_up.failure
+
+
+def test_a_ball_seen_too_late_is_declined(controller, throw):
+    # The ball first seen 60 ms before it reaches the catching surface: the start
+    # correction would ask many times the torque limits.
+    first = len(throw.t_s) - 1
+    while first > 0 and ROBOT.catch_position(Q_READY)[0] < throw.p_world[first][0] - 0.6:
+        first -= 1
+    commands = _run(controller, lambda k: _ball(throw, min(first + k, len(throw.t_s) - 1)), 30)
+    declined = [c for c in commands if c.failure]
+    assert declined and declined[0].failure.startswith("declined"), commands[-1].failure
+    assert all(np.all(np.abs(c.tau) <= ROBOT.tau_max) for c in commands)
+
+
+def test_a_ball_behind_the_base_keeps_every_reference_inside_the_limits(controller):
+    # A ball passing 0.4 m behind the base: the mapping's joint targets would leave the
+    # limits (J1 beyond ±2.6); the references the servo tracks do not.
+    p0, v = np.array([3.0, 0.3, 1.6]), np.array([-8.0, -0.4, 2.0])
+    t = np.arange(0.0, 0.6, 1e-3)
+    p = p0 + np.outer(t, v) + 0.5 * np.outer(t**2, [0.0, 0.0, -9.81])
+    ball = lambda k: BallState(t[k], p[k], v + np.array([0, 0, -9.81]) * t[k], acceleration(v))
+    controller.reset()
+    commands, held = [], False
+    for k in range(len(t)):
+        commands.append(controller.step(t[k], ball(k), JointState(Q_READY.copy(), np.zeros(4))))
+        held |= bool(controller.shield.engaged.any())
+    assert held, "the mapping's targets must have reached a limit for this test to mean much"
+    q_des = np.array([c.q_des for c in commands])
+    qd_des = np.array([c.qd_des for c in commands])
+    assert np.all(q_des >= ROBOT.q_min) and np.all(q_des <= ROBOT.q_max)
+    assert np.all(np.abs(qd_des) <= ROBOT.qd_max + 1e-9)
