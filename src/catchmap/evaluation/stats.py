@@ -26,6 +26,8 @@ class Summary:
     estimate_vel_error_mps: dict
     peak_tau_ratio_max: list
     peak_qd_ratio_max: list
+    joint_limit_margin_rad: float | None
+    joint_limit_violations: int
     seconds: float
     throws_per_second: float
 
@@ -56,12 +58,24 @@ class Summary:
                 ", ".join(f"{v:.2f}" for v in self.peak_tau_ratio_max),
             ),
             ("peak |qd|/qd_max per joint", ", ".join(f"{v:.2f}" for v in self.peak_qd_ratio_max)),
+            ("joint-limit margin", self._limit_row()),
             ("catches", ", ".join(f"{k}: {v}" for k, v in self.catch_kinds.items()) or "none"),
             ("misses", ", ".join(f"{k}: {v}" for k, v in self.miss_reasons.items()) or "none"),
             ("throughput", f"{self.throws_per_second:.2f} throws/s ({self.seconds:.0f} s)"),
         ]
         width = max(len(k) for k, _ in rows)
         return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+    def _limit_row(self) -> str:
+        margin = self.joint_limit_margin_rad
+        if margin is None:
+            return "-"
+        if self.joint_limit_violations:
+            return (
+                f"VIOLATED: {self.joint_limit_violations} throws beyond a joint limit "
+                f"(by up to {-margin:.3f} rad)"
+            )
+        return f"smallest {margin:.3f} rad over the throws, no limit crossed"
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -86,6 +100,7 @@ def summarize(records: list[ThrowRecord], seconds: float) -> Summary:
 
     caught = [r for r in records if r.success]
     peaks = [r for r in records if np.all(np.isfinite(r.peak_tau_ratio))]
+    margins = [r.joint_limit_margin_rad for r in records if np.isfinite(r.joint_limit_margin_rad)]
     return Summary(
         n=len(records),
         success_rate=len(caught) / max(len(records), 1),
@@ -103,6 +118,8 @@ def summarize(records: list[ThrowRecord], seconds: float) -> Summary:
         peak_qd_ratio_max=np.max([r.peak_qd_ratio for r in peaks], axis=0).round(3).tolist()
         if peaks
         else [],
+        joint_limit_margin_rad=float(min(margins)) if margins else None,
+        joint_limit_violations=sum(m < 0 for m in margins),
         seconds=seconds,
         throws_per_second=len(records) / seconds if seconds > 0 else float("nan"),
     )
