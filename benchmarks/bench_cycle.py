@@ -1,5 +1,7 @@
 """Per-cycle time of the mapping: generated C through a buffer, and the NumPy reference,
-each as a ratio to one `pinocchio.rnea` call measured in the same run.
+each as a ratio to one `pinocchio.rnea` call measured in the same run; and the controller's
+first cycle (the ball first seen: l_c⁻¹ without a warm start, the start correction), which
+must fit in the 1 ms period.
 
 Run: python benchmarks/bench_cycle.py
 """
@@ -9,9 +11,11 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from catchmap.arm.robot import Robot
+from catchmap.arm.robot import Q_READY, Robot
 from catchmap.ball.flight import flight_states
 from catchmap.ball.scenarios import generate_throws
+from catchmap.control.direct import CatchController
+from catchmap.control.types import BallState, JointState
 from catchmap.mapping.fast import FastMapping
 from catchmap.mapping.learned import load_default_mapping
 from catchmap.mapping.mapping import Mapping
@@ -47,6 +51,22 @@ def main() -> None:
     print(f"pinocchio.rnea (reference):  {t_rnea * 1e6:8.2f} us")
     print(f"fast cycle (generated C):    {t_fast * 1e6:8.2f} us  = {t_fast / t_rnea:5.2f} x rnea")
     print(f"reference cycle (NumPy/pin): {t_ref * 1e6:8.2f} us  = {t_ref / t_rnea:5.1f} x rnea")
+    t_first = per_call(first_cycle(robot, learned, states), 50)
+    print(f"first controller cycle:      {t_first * 1e6:8.2f} us  = {t_first / 1e-3:5.2f} x 1 ms")
+
+
+def first_cycle(robot, learned, states):
+    """A call that resets the controller and runs its first cycle on the first ball state."""
+    controller = CatchController(robot, learned)
+    ball = BallState(states.t_s[0], states.p[0], states.v[0], states.a[0])
+    joints = JointState(Q_READY.copy(), np.zeros(robot.nq))
+
+    def run():
+        controller.reset()
+        controller.step(states.t_s[0], ball, joints)
+        assert controller.phase == "track", controller.failure
+
+    return run
 
 
 if __name__ == "__main__":

@@ -88,3 +88,87 @@ class LinearizedKinematics:
         R_link = self.data.oMf[self.frame].rotation @ self._rotation.T
         # A point moving in a rotating link: Coriolis 2 ω × (R ẋ) with ẋ = ṡ w, ẍ = 0.
         return a_point + 2.0 * np.cross(omega, R_link @ self.w) * s_dot
+
+
+class NearSideInverse:
+    """``l_c⁻¹`` in closed form, on the near side, where the arm's geometry allows it.
+
+    With the first two mapped joints' axes crossing at the shoulder ``o`` (perpendicular,
+    the first one the base's), and the unmapped joints at their nominal values,
+    ``l_c(q) = o + R₁(q₁) R₂(q₂) (p₀ + s w₀)`` with ``p₀, w₀`` fixed and orthogonal to the
+    second axis. Rotations keep lengths, so ``|p₀ + s w₀| = |r − o|``: a quadratic in ``s``.
+    Its smaller root is the near side, where the catch point comes towards the shoulder as
+    ``s`` rises to 0 (the larger one folds the forearm back past its closest approach);
+    then ``q₁`` turns the arm's plane to the ball (the hand in front, not reaching over
+    the top) and ``q₂`` tilts ``p₀ + s w₀`` onto ``r − o`` in it. No continuation, no
+    branch to lose.
+
+    ``available`` is False where the geometry is not of that form; the mapping then
+    continues from the catching surface instead.
+    """
+
+    def __init__(self, kin: LinearizedKinematics) -> None:
+        spec, model = kin.spec, kin.robot.model
+        first, second = (j for j in spec.mapped if j != spec.elbow)
+        data = model.createData()
+        q = np.array(spec.q_nominal, dtype=float)
+        q[list(spec.mapped)] = 0.0
+        q[spec.elbow] = spec.q_alpha
+        pin.forwardKinematics(model, data, q)
+        self.o = data.oMi[first + 1].translation.copy()
+        self.a1 = data.oMi[first + 1].rotation[:, 2].copy()
+        self.a2 = data.oMi[second + 1].rotation[:, 2].copy()
+        slot = spec.elbow_slot
+        at = np.zeros(3)
+        at[slot] = spec.q_alpha
+        self.p0 = kin.position(at) - self.o
+        at[slot] += 1.0
+        self.w0 = kin.position(at) - self.o - self.p0
+        self.slots = (list(spec.mapped).index(first), list(spec.mapped).index(second), slot)
+        self.q_alpha = spec.q_alpha
+        # The arm's plane at q1 = 0: x along the horizontal reach, y across, z the base axis;
+        # a rotation by q2 about a2 turns (x, z) from z towards x (sense +1) or away.
+        self._ex = np.cross(self.a2, self.a1)
+        self._ey = np.cross(self.a1, self._ex)
+        self._sense = float(np.sign(self._ey @ self.a2) or 1.0)
+        crossing = np.linalg.norm(data.oMi[second + 1].translation - self.o) < 1e-9
+        self.available = bool(
+            crossing
+            and abs(self.a1 @ self.a2) < 1e-9
+            and np.allclose(self.a1, [0.0, 0.0, 1.0])
+            and abs(self.p0 @ self.a2) < 1e-9
+            and abs(self.w0 @ self.a2) < 1e-9
+            and first < second < spec.elbow
+        )
+
+    def roots(self, r: np.ndarray) -> tuple[float, float] | None:
+        """Both roots in s of ``|p₀ + s w₀| = |r − o|``, (near, far); None if there are none."""
+        d = np.asarray(r, dtype=float) - self.o
+        a, b = self.w0 @ self.w0, 2.0 * self.p0 @ self.w0
+        c = self.p0 @ self.p0 - d @ d
+        disc = b * b - 4.0 * a * c
+        if not disc >= 0.0:
+            return None
+        root = np.sqrt(disc)
+        return (-b - root) / (2.0 * a), (-b + root) / (2.0 * a)
+
+    def __call__(self, r: np.ndarray) -> np.ndarray | None:
+        """q_c over the mapped joints on the near side [rad], shape (3,); None where r lies
+        closer to the shoulder than the catch point ever comes."""
+        roots = self.roots(r)
+        if roots is None:
+            return None
+        s = roots[0]
+        d = np.asarray(r, dtype=float) - self.o
+        u = self.p0 + s * self.w0
+        ex, ey, ez = self._ex, self._ey, self.a1
+        dx, dy, dz = d @ ex, d @ ey, d @ ez
+        q1 = np.arctan2(dy, dx) - np.arctan2(u @ ey, u @ ex)
+        q2 = self._sense * (np.arctan2(np.hypot(dx, dy), dz) - np.arctan2(u @ ex, u @ ez))
+        q = np.empty(3)
+        q[list(self.slots)] = (_wrapped(q1), _wrapped(q2), self.q_alpha + s)
+        return q
+
+
+def _wrapped(angle: float) -> float:
+    return float((angle + np.pi) % (2.0 * np.pi) - np.pi)

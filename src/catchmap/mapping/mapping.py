@@ -19,7 +19,7 @@ import numpy as np
 from catchmap.arm.newton import newton
 from catchmap.arm.robot import Robot
 from catchmap.errors import InvalidParameter, MappingError
-from catchmap.mapping.linearized import LinearizedKinematics
+from catchmap.mapping.linearized import LinearizedKinematics, NearSideInverse
 from catchmap.mapping.spec import MappingSpec, basis
 
 
@@ -64,6 +64,7 @@ class Mapping:
         if self.spec.m != robot.nq:
             raise InvalidParameter(f"mapping has {self.spec.m} joints, the arm {robot.nq}")
         self.kin = LinearizedKinematics(robot, self.spec)
+        self.near_side = NearSideInverse(self.kin)
         self.mapped = np.array(self.spec.mapped)
         # The catch pose on the catching surface where continuation starts (s = 0).
         self.q_surface = np.array(
@@ -92,8 +93,10 @@ class Mapping:
     ) -> tuple[np.ndarray, float]:
         """q_c over the mapped joints with l_c(q_c) = r_o, by Newton from a warm start.
 
-        Without a warm start, continuation from the catching surface out to r_o along a
-        straight line keeps the solution on the branch where s rises monotonically to 0.
+        Without a warm start, the near side's closed form
+        (:class:`catchmap.mapping.linearized.NearSideInverse`) where the arm's geometry has
+        one; else continuation from the catching surface out to r_o along a straight line,
+        on the branch where s rises monotonically to 0.
 
         Returns:
             q_c over the mapped joints [rad], shape (3,), and the residual [m].
@@ -104,7 +107,13 @@ class Mapping:
         r = np.asarray(r_world, dtype=float)
         if r.shape != (3,) or not np.all(np.isfinite(r)):
             raise MappingError(f"ball position must be 3 finite numbers, got {r!r}")
-        if q_warm is None:
+        if q_warm is None and self.near_side.available:
+            q = self.near_side(r)
+            if q is None:
+                raise MappingError(
+                    f"r_o = {np.round(r, 4)} is nearer the shoulder than the catch point comes"
+                )
+        elif q_warm is None:
             q = self.q_surface.copy()
             start = self.kin.position(q)
             for lam in np.linspace(0.0, 1.0, 41)[1:]:
