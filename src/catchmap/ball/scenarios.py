@@ -44,6 +44,9 @@ class Scenario:
         rate_hz: sample rate of the generated throw in [Hz].
         x_end: the flight is sampled until the ball passes behind x = x_end [m]
             or reaches the floor.
+        stray: off-nominal throws instead (:func:`stray_throws`: wide misses, behind and
+            past the base, straight up in front, at the pedestal, from behind), which the
+            arm need not catch but must survive within its limits; the ranges are unused.
     """
 
     name: str = "paper"
@@ -64,6 +67,7 @@ class Scenario:
     visible_within_m: tuple[float, float] | None = None
     rate_hz: float = 1000.0
     x_end: float = -0.5
+    stray: bool = False
 
     def __post_init__(self) -> None:
         ranges = ("release_x", "release_y", "release_z", "speed", "aim_q1", "aim_q2")
@@ -102,6 +106,7 @@ SCENARIOS: dict[str, Scenario] = {
         speed=(2.5, 5.0),
         high_arc=True,
     ),
+    "stray": Scenario(name="stray", stray=True),
 }
 DEFAULT_SCENARIO = SCENARIOS["paper"]
 
@@ -258,6 +263,8 @@ def generate_throws(
     if n < 1:
         raise InvalidParameter(f"number of throws must be at least 1, got {n}")
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    if sc.stray:
+        return stray_throws(n, seed, ball)
     if robot is None:
         from catchmap.arm.robot import Robot
 
@@ -329,6 +336,87 @@ def _sampled(sc, seed, plans, extra, duration, dt, shoulder) -> list[Throw]:
                 if plan.deflection and plan.deflection.t_s >= t_start
                 else None,
                 family=sc.name,
+            )
+        )
+    return throws
+
+
+# Off-nominal throws (``stray``): where no catch is expected but the arm must stay safe.
+# Each kind: release box, target box [m] ((lo, hi) per axis; y of ``mirror_y`` kinds takes
+# either sign), and the speed range [m/s] the ball covers the straight line with.
+STRAY_KINDS: dict[str, dict] = {
+    "wide miss": dict(
+        release=((2.5, 3.5), (-0.6, 0.6), (1.2, 2.0)),
+        target=((-0.3, 0.5), (1.0, 1.6), (0.5, 2.2)),
+        speed=(6.0, 11.0),
+    ),
+    "behind the base": dict(
+        release=((2.8, 3.2), (-0.3, 0.3), (1.4, 1.8)),
+        target=((-0.6, -0.3), (-0.4, 0.4), (0.6, 1.8)),
+        speed=(7.0, 11.0),
+    ),
+    "sideways past the base": dict(
+        release=((2.8, 3.2), (-0.3, 0.3), (1.2, 1.8)),
+        target=((-0.2, 0.3), (0.4, 0.8), (0.3, 1.2)),
+        speed=(7.0, 11.0),
+    ),
+    "straight up in front": dict(
+        release=((0.6, 1.2), (-0.3, 0.3), (0.8, 1.2)),
+        target=((0.5, 1.3), (-0.4, 0.4), (2.2, 2.8)),
+        speed=(5.0, 7.0),
+    ),
+    "at the pedestal": dict(
+        release=((2.8, 3.2), (-0.3, 0.3), (1.2, 1.8)),
+        target=((-0.1, 0.2), (-0.2, 0.2), (0.05, 0.5)),
+        speed=(7.0, 11.0),
+    ),
+    "from behind": dict(
+        release=((-3.2, -2.8), (-0.3, 0.3), (1.4, 1.8)),
+        target=((0.0, 0.5), (-0.3, 0.3), (0.8, 1.4)),
+        speed=(7.0, 10.0),
+    ),
+}
+_MIRROR_Y = ("wide miss", "sideways past the base")
+
+
+def stray_throws(n: int, seed: int = 0, ball: BallParams = DEFAULT_BALL) -> list[Throw]:
+    """Off-nominal throws, the kinds of :data:`STRAY_KINDS` in turn (throw k is of kind
+    k mod 6): each released in its box and sent, drag-free, through a point of its target
+    box at its speed, then flown with its real ball; sampled at 1 kHz until it reaches the
+    floor or leaves a 4 m box about the arm (at most 2 s). Throw k depends only on (seed, k).
+    """
+    if n < 1:
+        raise InvalidParameter(f"number of throws must be at least 1, got {n}")
+    sc, kinds, plans = SCENARIOS["stray"], list(STRAY_KINDS), []
+    for k in range(n):
+        u = np.random.default_rng([seed, k, 7]).random(20)
+        kind = kinds[k % len(kinds)]
+        box = STRAY_KINDS[kind]
+        p0 = np.array([_span(b, x) for b, x in zip(box["release"], u[:3], strict=True)])
+        target = np.array([_span(b, x) for b, x in zip(box["target"], u[3:6], strict=True)])
+        if kind in _MIRROR_Y and u[6] < 0.5:
+            target[1] = -target[1]
+        duration = np.linalg.norm(target - p0) / _span(box["speed"], u[7])
+        v0 = (target - p0) / duration + 0.5 * duration * np.array([0.0, 0.0, ball.gravity])
+        plans.append(Throw([0.0], p0, "", target, v0, _real_ball(sc, ball, u[8:14])))
+    dt = 1.0 / sc.rate_hz
+    t, ps, _, _ = fly_many(plans, 2.0, dt)
+    throws = []
+    for k, plan in enumerate(plans):
+        gone = (ps[:, k, 2] < plan.ball.radius) | np.any(np.abs(ps[:, k, :2]) > 4.0, axis=1)
+        end = int(np.argmax(gone)) if gone.any() else len(t)
+        end = max(end, 2)
+        kind = kinds[k % len(kinds)].replace(" ", "-")
+        name = f"stray-{kind}-seed{seed}-{k:04d}"
+        throws.append(
+            Throw(
+                t[:end],
+                ps[:end, k],
+                name=name,
+                p_aim=plan.p_aim,
+                v_release=plan.v_release,
+                ball=plan.ball,
+                family="stray",
             )
         )
     return throws
