@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -180,10 +181,10 @@ def test_unreadable_file_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     # Patched rather than chmod 0, which root (as in CI containers) reads anyway.
     path = write_lines(tmp_path / "locked.csv", ["t,x,y,z", *rows()])
 
-    def deny(self: Path) -> bytes:
+    def deny(*args: object) -> bytes:
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(Path, "read_bytes", deny)
+    monkeypatch.setattr(throw_file, "read_regular", deny)
     refusal(path, r"cannot be read \(Permission denied\); check its permissions")
 
 
@@ -298,3 +299,108 @@ def test_read_throws_refusals(tmp_path: Path) -> None:
     write_lines(tmp_path / "bad.csv", ["t,x,y,z", *rows(2)])
     with pytest.raises(ThrowFileError, match=r"bad.csv: has 2 valid sample"):
         read_throws(tmp_path)
+
+
+def flight_rows(n: int = 40, dt_s: float = 1 / 300, t_unit: float = 1.0, p_unit: float = 1.0):
+    """``n`` samples of a plausible flight, times multiplied by ``t_unit`` and positions by
+    ``p_unit`` (1000: milliseconds, millimetres)."""
+    out = []
+    for k in range(n):
+        t = k * dt_s
+        x, z = 2.0 - 4.0 * t, 1.0 + 2.0 * t - 4.905 * t**2
+        out.append(f"{t * t_unit!r},{x * p_unit!r},0.1,{z * p_unit!r}")
+    return out
+
+
+@pytest.mark.parametrize(
+    ("lines", "pattern"),
+    [
+        (
+            ["t,x,y,z", *flight_rows()[:5], "0.0167,1e300,0,1", *flight_rows()[6:]],
+            r"line 7: x cell '1e300': 1e\+300 m is farther than 100 m from the world origin; "
+            r"check the file's positions; they must be in \[m\]",
+        ),
+        (
+            ["t,x,y,z", *flight_rows(), "1e300,1,0,1"],
+            r"line 42: time 1e300: the samples span 1e\+300 s but a throw file holds one "
+            r"flight of at most 20 s; check the file's times",
+        ),
+        # 300 Hz in [ms]: the span passes 20 "s" at the 7th sample.
+        (
+            ["t,x,y,z", *flight_rows(t_unit=1000.0)],
+            r"line 9: .*span 23.33 s .*the times look like milliseconds: write them in \[s\] "
+            r"\(divide by 1000\)",
+        ),
+        # 1 kHz in [ms], too short to span 20 "s": the median step gives it away.
+        (
+            ["t,x,y,z", *flight_rows(12, dt_s=1e-3, t_unit=1000.0)],
+            r"samples are 1 s apart \(median\) .*the times look like milliseconds",
+        ),
+        (
+            ["t,x,y,z", *flight_rows(p_unit=1000.0)],
+            r"line 2: x cell '2000.0': 2000 m is farther than 100 m .*the positions look like "
+            r"millimetres: write them in \[m\] \(divide by 1000\)",
+        ),
+    ],
+)
+def test_numbers_no_flight_can_have_are_refused_with_the_unit_hint(
+    tmp_path: Path, lines: list[str], pattern: str
+) -> None:
+    refusal(write_lines(tmp_path / "odd.csv", lines), pattern)
+
+
+def test_the_bounds_let_a_plausible_flight_through(tmp_path: Path) -> None:
+    path = write_lines(tmp_path / "fine.csv", ["t,x,y,z", *flight_rows()])
+    assert read_throw(path).t_s.shape == (40,)
+
+
+def test_a_fifo_and_a_link_to_a_device_are_refused_before_reading(tmp_path: Path) -> None:
+    # Reading either would block for ever or fill memory: refused from their stat.
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    refusal(fifo, r"pipe.csv: is not a regular file \(a FIFO\); pass a file saved on disk")
+    zero = tmp_path / "zero.csv"
+    zero.symlink_to("/dev/zero")
+    refusal(zero, r"zero.csv: is not a regular file \(a character device\)")
+
+
+def test_a_file_over_the_size_limit_is_refused_before_reading(tmp_path: Path) -> None:
+    assert throw_file.MAX_FILE_BYTES == 8 * 2**20
+    big = tmp_path / "big.csv"
+    with big.open("wb") as f:  # sparse: no disk space used
+        f.truncate(throw_file.MAX_FILE_BYTES + 1)
+    refusal(big, r"big.csv: is 8.0 MiB, more than the 8 MiB such a file may hold")
+    at_limit = tmp_path / "at_limit.csv"
+    text = "\n".join(["t,x,y,z", *flight_rows()]) + "\n"
+    at_limit.write_text(text + " " * (throw_file.MAX_FILE_BYTES - len(text)), encoding="utf-8")
+    assert read_throw(at_limit).t_s.shape == (40,)
+
+
+def test_a_directory_reads_upper_case_extensions_and_refuses_what_is_not_a_file(
+    tmp_path: Path,
+) -> None:
+    write_throw(tmp_path / "a.csv", make_throw(seed=1))
+    write_throw(tmp_path / "B.CSV", make_throw(seed=2))
+    assert [t.name for t in read_throws(tmp_path)] == ["B", "a"]
+    os.mkfifo(tmp_path / "c.csv")
+    with pytest.raises(ThrowFileError, match=r"c.csv: is not a regular file \(a FIFO\)"):
+        read_throws(tmp_path)
+
+
+def test_write_refuses_a_throw_that_would_not_read_back_as_a_flight(tmp_path: Path) -> None:
+    throw = make_throw()
+    in_mm = Throw(t_s=throw.t_s, p_world=throw.p_world * 1000.0, name="mm")
+    with pytest.raises(ThrowFileError, match=r"cannot be written: .* look like millimetres"):
+        write_throw(tmp_path / "mm.csv", in_mm)
+    in_ms = Throw(t_s=throw.t_s * 1000.0, p_world=throw.p_world, name="ms")
+    with pytest.raises(ThrowFileError, match=r"cannot be written: .* look like milliseconds"):
+        write_throw(tmp_path / "ms.csv", in_ms)
+    assert not list(tmp_path.iterdir())
+
+
+def test_written_by_catchmap_knows_its_own_files(tmp_path: Path) -> None:
+    write_throw(tmp_path / "ours.csv", make_throw())
+    write_lines(tmp_path / "theirs.csv", ["t,x,y,z", *rows()])
+    os.mkfifo(tmp_path / "pipe.csv")
+    owned = {p.name: throw_file.written_by_catchmap(p) for p in tmp_path.iterdir()}
+    assert owned == {"ours.csv": True, "theirs.csv": False, "pipe.csv": False}

@@ -15,6 +15,12 @@ case-insensitively); further columns are allowed and ignored. Each row is one sa
 in [s], ball centre in [m] in the world frame. A missing sample keeps its time and leaves
 x, y, z empty; a row with only some of x, y, z empty is missing too, since that is what a
 tracker losing the ball writes. Blank lines may end the file.
+
+What a ball flight can be bounds the file, so that a wrong file is refused at once with a
+hint rather than simulated for minutes: at most `MAX_FILE_BYTES`, a regular file (not a
+FIFO or a device), one flight of at most `MAX_DURATION_S` sampled at least every
+`MAX_STEP_S` (a median step), positions within `MAX_EXTENT_M` of the world origin. Times
+in milliseconds or positions in millimetres break these bounds and are named as such.
 """
 
 from __future__ import annotations
@@ -28,10 +34,23 @@ import numpy as np
 
 from catchmap.ball.throw import Throw
 from catchmap.errors import ThrowFileError
-from catchmap.files import write_atomic
+from catchmap.files import read_regular, write_atomic
 
 MIN_SAMPLES = 10
 """Fewest valid (non-missing) samples a throw file must hold."""
+
+MAX_FILE_BYTES = 8 * 2**20
+"""Largest throw file [bytes]: a minute at 1 kHz with extra columns fits; a flight lasts
+seconds."""
+
+MAX_DURATION_S = 20.0
+"""Longest span of a throw file's times [s]; the longest generated flight lasts 1.2 s."""
+
+MAX_STEP_S = 0.1
+"""Largest median time between samples [s] (10 Hz); trackers record at 30 Hz or more."""
+
+MAX_EXTENT_M = 100.0
+"""Largest |x|, |y| or |z| of a sample [m]; the arm reaches about a metre."""
 
 HEADER = ("t", "x", "y", "z")
 
@@ -66,6 +85,9 @@ def read_throw(path: str | os.PathLike[str]) -> Throw:
             f"has {n_valid} valid sample(s) but a throw needs at least {MIN_SAMPLES}; "
             "record a longer flight or pick another file",
         )
+    slow = _step_problem(float(np.median(np.diff(t_s))))
+    if slow:
+        raise _error(path, None, slow)
     return Throw(
         t_s=np.array(t_s, dtype=float),
         p_world=np.array(p_world, dtype=float).reshape(-1, 3),
@@ -114,6 +136,9 @@ def _samples(path: Path, lines: list[str], header: int):
                 f"time {cells[0]} is not after the previous sample's {t_prev_text}; "
                 "samples must be in strictly increasing time order",
             )
+        long = _span_problem(t - t_s[0]) if t_s else None
+        if long:
+            raise _error(path, number, f"time {cells[0]}: {long}")
         t_s.append(t)
         p_world.append(_position(path, number, cells))
         t_prev_text = cells[0]
@@ -146,6 +171,10 @@ def _position(path: Path, number: int, cells: list[str]) -> tuple[float, float, 
         _parse_cell(path, number, name, cell) if cell else math.nan
         for name, cell in zip(HEADER[1:], cells[1:4], strict=True)
     ]
+    for name, cell, value in zip(HEADER[1:], cells[1:4], xyz, strict=True):
+        far = _extent_problem(abs(value))
+        if far:
+            raise _error(path, number, f"{name} cell {cell!r}: {far}")
     if any(math.isnan(v) for v in xyz):
         xyz = [math.nan] * 3
     return (xyz[0], xyz[1], xyz[2])
@@ -154,8 +183,10 @@ def _position(path: Path, number: int, cells: list[str]) -> tuple[float, float, 
 def read_throws(path: str | os.PathLike[str]) -> list[Throw]:
     """Read a throw file, or every ``*.csv`` file of a directory in order of name.
 
-    Hidden files (``.name.csv``) are skipped: they are editor or OS leftovers, such as
-    macOS's binary ``._name.csv``.
+    The extension is matched in any case (``B.CSV`` is read). Hidden files (``.name.csv``)
+    are skipped: they are editor or OS leftovers, such as macOS's binary ``._name.csv``.
+    So are folders. Anything else named so is read, and refused if it is not a throw file
+    (a FIFO, a link to a device), rather than skipped in silence.
 
     Args:
         path: a CSV file or a directory.
@@ -169,8 +200,18 @@ def read_throws(path: str | os.PathLike[str]) -> list[Throw]:
     """
     path = Path(path)
     if path.is_dir():
+        try:
+            entries = list(path.iterdir())
+        except OSError as e:
+            raise _error(
+                path, None, f"cannot be listed ({e.strerror}); check its permissions"
+            ) from e
         files = sorted(
-            (p for p in path.glob("*.csv") if p.is_file() and not p.name.startswith(".")),
+            (
+                p
+                for p in entries
+                if p.suffix.lower() == ".csv" and not p.name.startswith(".") and not p.is_dir()
+            ),
             key=lambda p: p.name,
         )
         if not files:
@@ -183,6 +224,20 @@ def read_throws(path: str | os.PathLike[str]) -> list[Throw]:
     if not path.exists():
         raise _error(path, None, "does not exist; pass a throw file (.csv) or a directory")
     return [read_throw(path)]
+
+
+def written_by_catchmap(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` is a throw file `write_throw` wrote for a named throw: a regular
+    ``.csv`` file whose first line is ``# catchmap throw: <name>``. An output folder holding
+    only such files may be replaced by a new run."""
+    path = Path(path)
+    if path.suffix != ".csv" or path.is_symlink() or not path.is_file():
+        return False
+    try:
+        with path.open("rb") as f:
+            return f.readline(200).startswith(b"# catchmap throw:")
+    except OSError:
+        return False
 
 
 def write_throw(path: str | os.PathLike[str], throw: Throw, *, comment: str | None = None) -> None:
@@ -256,6 +311,9 @@ def _format(path: Path, throw: Throw, comment: str | None) -> str:
             f"cannot be written: {n_valid} valid sample(s) but a throw "
             f"file needs at least {MIN_SAMPLES}",
         )
+    unfit = _bounds_problem(t_s, p_world[~missing])
+    if unfit:
+        raise _error(path, None, f"cannot be written: {unfit}")
 
     out: list[str] = []
     if throw.name:
@@ -274,7 +332,7 @@ def _format(path: Path, throw: Throw, comment: str | None) -> str:
 def _read_lines(path: Path) -> list[str]:
     """The lines of a UTF-8 file, a leading byte-order mark dropped."""
     try:
-        raw = path.read_bytes()
+        raw = read_regular(path, MAX_FILE_BYTES, ThrowFileError)
     except FileNotFoundError as e:
         raise _error(path, None, "does not exist; check the path") from e
     except IsADirectoryError as e:
@@ -336,6 +394,54 @@ def _parse_aim(path: Path, number: int, text: str) -> np.ndarray:
             "numbers; write '# aim: x y z' in [m]",
         )
     return p_aim
+
+
+def _bounds_problem(t_s: np.ndarray, p_valid: np.ndarray) -> str | None:
+    """Why samples (times [s] (n,), n >= 2; valid positions [m] (k, 3)) would not read
+    back as a flight, or None."""
+    return (
+        _span_problem(float(t_s[-1] - t_s[0]))
+        or _step_problem(float(np.median(np.diff(t_s))))
+        or _extent_problem(float(np.max(np.abs(p_valid), initial=0.0)))
+    )
+
+
+def _span_problem(span_s: float) -> str | None:
+    """Why times spanning ``span_s`` [s] are not one flight in seconds, or None."""
+    if span_s <= MAX_DURATION_S:
+        return None
+    return (
+        f"the samples span {span_s:.4g} s but a throw file holds one flight of at most "
+        f"{MAX_DURATION_S:g} s; "
+        + _unit_hint(span_s / 1000.0 <= MAX_DURATION_S, "times", "milliseconds", "[s]")
+    )
+
+
+def _step_problem(step_s: float) -> str | None:
+    """Why samples ``step_s`` [s] apart (median) are not a tracker's, or None."""
+    if step_s <= MAX_STEP_S:
+        return None
+    return (
+        f"samples are {step_s:.4g} s apart (median) but a tracker records at least every "
+        f"{MAX_STEP_S:g} s; "
+        + _unit_hint(step_s / 1000.0 <= MAX_STEP_S, "times", "milliseconds", "[s]")
+    )
+
+
+def _extent_problem(distance_m: float) -> str | None:
+    """Why a coordinate of ``distance_m`` [m] (absolute) is not near the arm, or None."""
+    if not distance_m > MAX_EXTENT_M:
+        return None
+    return f"{distance_m:.4g} m is farther than {MAX_EXTENT_M:g} m from the world origin; " + (
+        _unit_hint(distance_m / 1000.0 <= MAX_EXTENT_M, "positions", "millimetres", "[m]")
+    )
+
+
+def _unit_hint(scaled_fits: bool, what: str, unit: str, wanted: str) -> str:
+    """The fix: divide by 1000 when that makes the numbers fit, else check the file."""
+    if scaled_fits:
+        return f"the {what} look like {unit}: write them in {wanted} (divide by 1000)"
+    return f"check the file's {what}; they must be in {wanted}"
 
 
 def _error(path: Path, line: int | None, what: str) -> ThrowFileError:
