@@ -253,56 +253,81 @@ def _eval(args: argparse.Namespace) -> None:
 
 
 def _mocap(args: argparse.Namespace) -> None:
+    """Flights of recordings, written to --out/raw and --out/placed, each folder replaced
+    whole: a rerun leaves no stale flight, and a refusal writes nothing."""
     import numpy as np
 
-    from catchmap.ball.mocap import flights_in, place_toward, prediction_errors
-    from catchmap.ball.throw_file import write_throw
+    from catchmap.ball.mocap import flights_of, place_toward, prediction_errors, read_qualisys_tsv
+    from catchmap.ball.throw_file import MAX_EXTENT_M, write_throw, written_by_catchmap
+    from catchmap.files import check_replaceable, replaced_folder
 
-    raw, placed = make_folder(args.out / "raw"), make_folder(args.out / "placed")
+    target = np.array(args.target)
+    if not (np.all(np.isfinite(target)) and np.max(np.abs(target)) <= MAX_EXTENT_M):
+        raise CatchmapError(
+            f"--target must be a point within {MAX_EXTENT_M:g} m [m], got {args.target}"
+        )
+    folders = (args.out / "raw", args.out / "placed")
+    for folder in folders:
+        check_replaceable(folder, written_by_catchmap)
     flights = []
     for path in args.paths:
-        found = flights_in(path)
+        recording = read_qualisys_tsv(path)
+        for note in recording.notes:
+            print(f"note: {note}")
+        found = flights_of(recording)
         print(f"{path}: {len(found)} flights")
         flights += found
     if not flights:
         raise CatchmapError("no ball flight found in the recordings; check the files")
-    for flight in flights:
-        write_throw(
-            raw / f"{flight.name}.csv",
-            flight,
-            comment="motion capture, capture frame [m]; Project-DeepBlue-Juggling/Jugglebot",
-        )
-        placement = place_toward(flight, np.array(args.target))
-        moved = placement.apply(flight)
-        write_throw(
-            placed / f"{moved.name}.csv",
-            moved,
-            comment=f"placed in the world frame: {placement.describe()}",
-        )
+    if len({f.name for f in flights}) < len(flights):
+        raise CatchmapError("two recordings have the same file name; rename one")
+    with (
+        replaced_folder(folders[0], written_by_catchmap) as raw,
+        replaced_folder(folders[1], written_by_catchmap) as placed,
+    ):
+        for flight in flights:
+            write_throw(
+                raw / f"{flight.name}.csv",
+                flight,
+                comment="motion capture, capture frame [m]; Project-DeepBlue-Juggling/Jugglebot",
+            )
+            placement = place_toward(flight, target)
+            moved = placement.apply(flight)
+            write_throw(
+                placed / f"{moved.name}.csv",
+                moved,
+                comment=f"placed in the world frame: {placement.describe()}",
+            )
     errors = prediction_errors(flights)
+    if len(errors):
+        print(
+            f"estimator prediction 100 ms ahead on the real samples: median "
+            f"{np.median(errors) * 1e3:.1f} mm, 95th pct {np.percentile(errors, 95) * 1e3:.1f} mm "
+            f"({len(errors)} predictions)"
+        )
     print(
-        f"estimator prediction 100 ms ahead on the real samples: median "
-        f"{np.median(errors) * 1e3:.1f} mm, 95th pct {np.percentile(errors, 95) * 1e3:.1f} mm "
-        f"({len(errors)} predictions)"
+        f"wrote {len(flights)} flights to {folders[0]} and, placed toward the arm, to {folders[1]}"
     )
-    print(f"wrote {len(flights)} flights to {raw} and, placed toward the arm, to {placed}")
 
 
 def _throws(args: argparse.Namespace) -> None:
+    """Generated throws written to --out, the folder replaced whole (no stale file)."""
     from tqdm import tqdm
 
     from catchmap.ball.scenarios import generate_throws
-    from catchmap.ball.throw_file import write_throw
+    from catchmap.ball.throw_file import write_throw, written_by_catchmap
+    from catchmap.files import check_replaceable, replaced_folder
 
-    make_folder(args.out)
+    check_replaceable(args.out, written_by_catchmap)
     scenario = args.scenario or "paper"
     throws = generate_throws(args.n, seed=args.seed, scenario=scenario)
-    for throw in tqdm(throws, desc="writing throws", unit="throw"):
-        write_throw(
-            args.out / f"{throw.name}.csv",
-            throw,
-            comment=f"catchmap throws: {scenario} family, seed {args.seed}",
-        )
+    with replaced_folder(args.out, written_by_catchmap) as out:
+        for throw in tqdm(throws, desc="writing throws", unit="throw"):
+            write_throw(
+                out / f"{throw.name}.csv",
+                throw,
+                comment=f"catchmap throws: {scenario} family, seed {args.seed}",
+            )
     print(f"wrote {len(throws)} throws to {args.out}")
 
 

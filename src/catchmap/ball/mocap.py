@@ -11,6 +11,7 @@ millimetres), and places flights in the robot's scene with an explicit rigid tra
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,28 +19,49 @@ import numpy as np
 
 from catchmap.ball.throw import Throw
 from catchmap.errors import ThrowFileError
+from catchmap.files import read_regular
 
 G = 9.81
 
 
+MAX_TSV_BYTES = 256 * 2**20
+"""Largest motion-capture file [bytes]: about half an hour at 300 Hz with 24 markers."""
+
+MAX_RATE_HZ = 100_000.0
+"""Highest frame rate [Hz] a FREQUENCY line may give."""
+
+
 @dataclass(frozen=True)
 class Recording:
-    """A motion-capture file: ``t_s`` (n,), unlabelled points (n, k, 3) [m] (NaN: empty)."""
+    """A motion-capture file: ``t_s`` (n,), unlabelled points (n, k, 3) [m] (NaN: empty).
+
+    ``notes`` says what the reader dropped (a last frame cut mid-row), one line each.
+    """
 
     name: str
     t_s: np.ndarray
     points: np.ndarray
     rate_hz: float
+    notes: tuple[str, ...] = ()
 
 
 def read_qualisys_tsv(path: str | Path) -> Recording:
-    """Read a Qualisys TSV export (header block, ``Frame Time`` line, one row per frame)."""
+    """Read a Qualisys TSV export (header block, ``Frame Time`` line, one row per frame).
+
+    Rows may be shorter than the ``Frame`` line when they end in empty marker slots (whole
+    x, y, z triplets), which are read as no marker; a last row cut mid-row (the file ends
+    inside it, or inside a triplet) is dropped with a note, so that no complete frame is
+    lost. Anything else is refused.
+
+    Raises:
+        ThrowFileError: one line naming the file (and the line) and the fix: not a regular
+            file or too large, no FREQUENCY or Frame line, a FREQUENCY that is not a
+            positive number of [Hz] or disagrees with the Time column, no frame, a cell that
+            is not a number, a damaged row, or time not increasing.
+    """
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ThrowFileError(f"{path}: cannot read motion-capture file ({exc})") from None
-    header = {}
+    lines, ends_cleanly = _tsv_lines(path)
+    header: dict[str, str] = {}
     start = None
     for i, line in enumerate(lines):
         if line.startswith("Frame\t"):
@@ -49,19 +71,136 @@ def read_qualisys_tsv(path: str | Path) -> Recording:
         header[key] = value
     if start is None or "FREQUENCY" not in header:
         raise ThrowFileError(f"{path}: not a Qualisys TSV file (no FREQUENCY or Frame line)")
+    rate_hz = _frequency(path, header["FREQUENCY"])
     labelled = len([c for c in header.get("MARKER_NAMES", "").split("\t") if c.strip()])
-    rows = [
-        [float(x) for x in line.split("\t") if x.strip() != ""]
-        for line in lines[start + 1 :]
-        if line.strip()
-    ]
-    width = min(len(r) for r in rows)
-    data = np.array([r[:width] for r in rows])
+    data, numbers, notes = _frames(path, lines, start, 2 + 3 * labelled, ends_cleanly)
+    _check_times(path, data[:, 1], numbers, rate_hz)
     first = 2 + 3 * labelled
-    k = (width - first) // 3
+    k = (data.shape[1] - first) // 3
     points = data[:, first : first + 3 * k].reshape(len(data), k, 3) / 1000.0
-    points[np.all(points == 0.0, axis=2)] = np.nan
-    return Recording(path.stem, data[:, 1], points, float(header["FREQUENCY"]))
+    points[np.any(np.isnan(points), axis=2) | np.all(points == 0.0, axis=2)] = np.nan
+    return Recording(path.stem, data[:, 1], points, rate_hz, tuple(notes))
+
+
+def _tsv_lines(path: Path) -> tuple[list[str], bool]:
+    """The file's lines, and whether its last line is whole (ends with a line break)."""
+    try:
+        text = read_regular(path, MAX_TSV_BYTES, ThrowFileError).decode("utf-8-sig")
+    except OSError as exc:
+        raise ThrowFileError(
+            f"{path}: cannot read motion-capture file ({exc.strerror}); check the path"
+        ) from None
+    except UnicodeDecodeError as exc:
+        raise ThrowFileError(
+            f"{path}: not UTF-8 text (byte {exc.start}); export it again as TSV"
+        ) from None
+    return text.splitlines(), text.endswith(("\n", "\r"))
+
+
+def _frequency(path: Path, value: str) -> float:
+    """The frame rate [Hz] of a FREQUENCY line's value, checked."""
+    try:
+        rate_hz = float(value.strip())
+    except ValueError:
+        raise ThrowFileError(
+            f"{path}: FREQUENCY {value.strip()!r} is not a number; write the frame rate in "
+            "[Hz] alone, as Qualisys does ('FREQUENCY<tab>300')"
+        ) from None
+    if not 0.0 < rate_hz <= MAX_RATE_HZ:
+        raise ThrowFileError(
+            f"{path}: FREQUENCY {value.strip()} is not a frame rate; it must be in "
+            f"(0, {MAX_RATE_HZ:g}] Hz"
+        )
+    return rate_hz
+
+
+def _frames(path: Path, lines: list[str], start: int, first: int, ends_cleanly: bool):
+    """The frames' cells after the Frame line, shape (n, width) with NaN for empty cells;
+    the line number of each; notes on a cut last row."""
+    width = len(_cells(lines[start]))
+    if width < first or (width - first) % 3:
+        raise ThrowFileError(
+            f"{path} line {start + 1}: the Frame line has {width} columns, not frame, time, "
+            f"{(first - 2) // 3} labelled markers and whole x, y, z triplets; export it again"
+        )
+    body = [(n, line) for n, line in enumerate(lines[start + 1 :], start + 2) if line.strip()]
+    if not body:
+        raise ThrowFileError(f"{path}: has a Frame line but no frames; export it with its data")
+    rows, numbers, notes = [], [], []
+    for number, line in body:
+        cells = _cells(line)
+        whole = len(cells) >= first and (len(cells) - first) % 3 == 0
+        if len(cells) > width:
+            raise ThrowFileError(
+                f"{path} line {number}: {len(cells)} cells but the Frame line names {width} "
+                "columns; the row is damaged, export the recording again"
+            )
+        if number == body[-1][0] and not (whole and ends_cleanly):
+            notes.append(f"{path} line {number}: the last frame is cut mid-row; dropped")
+            continue
+        if not whole:
+            raise ThrowFileError(
+                f"{path} line {number}: {len(cells)} cells, not frame, time and whole "
+                "x, y, z triplets; the row is damaged, export the recording again"
+            )
+        rows.append(_values(path, number, cells) + [math.nan] * (width - len(cells)))
+        numbers.append(number)
+    if not rows:
+        raise ThrowFileError(f"{path}: holds no complete frame; export it with its data")
+    return np.array(rows), numbers, notes
+
+
+def _cells(line: str) -> list[str]:
+    """A TSV line's cells, the empty ones at its end dropped."""
+    cells = line.split("\t")
+    while cells and not cells[-1].strip():
+        cells.pop()
+    return cells
+
+
+def _values(path: Path, number: int, cells: list[str]) -> list[float]:
+    """A row's numbers, NaN for an empty cell; frame and time finite, markers not infinite."""
+    try:
+        values = [float(c) if c.strip() else math.nan for c in cells]
+    except ValueError:
+        j, cell = next((j, c) for j, c in enumerate(cells) if not _is_number(c))
+        raise ThrowFileError(
+            f"{path} line {number} column {j + 1}: {cell.strip()!r} is not a number; "
+            "a cell holds a number, or nothing for no marker"
+        ) from None
+    j = next((j for j, v in enumerate(values) if math.isinf(v) or (j < 2 and math.isnan(v))), None)
+    if j is not None:
+        raise ThrowFileError(
+            f"{path} line {number} column {j + 1}: {cells[j].strip() or 'empty'} is not a "
+            "finite number; every frame needs its frame number and time"
+        )
+    return values
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell or "0")
+    except ValueError:
+        return False
+    return True
+
+
+def _check_times(path: Path, t_s: np.ndarray, numbers: list[int], rate_hz: float) -> None:
+    """Refuse times that do not increase, or frames not 1/FREQUENCY apart (median)."""
+    back = np.flatnonzero(np.diff(t_s) <= 0.0)
+    if len(back):
+        k = int(back[0]) + 1
+        raise ThrowFileError(
+            f"{path} line {numbers[k]}: time {t_s[k]:g} s is not after the previous frame's "
+            f"{t_s[k - 1]:g} s; frames must be in time order (export the recording again)"
+        )
+    if len(t_s) > 1:
+        step_s = float(np.median(np.diff(t_s)))
+        if abs(step_s * rate_hz - 1.0) > 0.05:
+            raise ThrowFileError(
+                f"{path}: FREQUENCY is {rate_hz:g} Hz but the frames are {step_s:.4g} s apart "
+                f"({1.0 / step_s:.4g} Hz); correct FREQUENCY or the Time column [s]"
+            )
 
 
 def link_tracks(rec: Recording, gate_m: float = 0.12, max_gap: int = 15) -> list[np.ndarray]:
@@ -155,7 +294,11 @@ def cut_flights(
 
 def flights_in(path: str | Path) -> list[Throw]:
     """Every free flight of a motion-capture file, in its own frame (metres)."""
-    rec = read_qualisys_tsv(path)
+    return flights_of(read_qualisys_tsv(path))
+
+
+def flights_of(rec: Recording) -> list[Throw]:
+    """Every free flight of a recording, in its frame [m], in order of start."""
     flights = []
     for track in link_tracks(rec):
         flights.extend(cut_flights(rec, track))
