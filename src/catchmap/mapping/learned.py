@@ -8,6 +8,7 @@ Loading a file made for another arm or profile is refused.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -15,12 +16,28 @@ from pathlib import Path
 import numpy as np
 
 from catchmap.arm.robot import Robot, model_hash
-from catchmap.errors import CatchmapError, MappingFileError
-from catchmap.files import write_atomic
+from catchmap.errors import CatchmapError, InvalidParameter, MappingFileError
+from catchmap.files import read_regular, write_atomic
 from catchmap.mapping.spec import MappingSpec
 
 FORMAT = "catchmap-mapping"
 VERSION = 1
+
+MAX_FILE_BYTES = 4 * 2**20
+"""Largest mapping file [bytes]; the shipped ones are a few kB."""
+
+MAX_DEGREE = 12
+"""Highest polynomial order N a file may give (K = 286 monomials at N = 12)."""
+
+MAX_ABS_ALPHA = 1e6
+"""Largest |α| [rad]: α multiplies monomials of O(1) to give joint angles; the shipped
+mappings stay below 200."""
+
+MIN_SCALE, MAX_SCALE = 1e-3, 1e3
+"""Range of the polynomial's scales [rad]; the shipped ones are between 0.3 and 8."""
+
+_FIELDS = ("format", "version", "profile", "urdf_sha256", "spec", "alpha", "meta")
+_SPEC_FIELDS = ("elbow", "q_alpha", "mapped", "q_nominal", "degree", "center", "scale")
 
 
 @dataclass(frozen=True)
@@ -51,6 +68,22 @@ class LearnedMapping:
                 f"{source} was learned for profile {self.profile!r}, not "
                 f"{robot.profile.name!r}; pass --profile {self.profile} or learn one"
             )
+        spec = self.spec
+        if spec.m != robot.nq:
+            raise MappingFileError(
+                f"{source} has {spec.m} joints (q_nominal) but the arm {robot.nq}; learn one "
+                "for this arm with `catchmap learn`"
+            )
+        q_ref = np.array(spec.q_nominal, dtype=float)
+        q_ref[spec.elbow] = spec.q_alpha
+        outside = np.flatnonzero((q_ref < robot.q_min) | (q_ref > robot.q_max))
+        if len(outside):
+            j = int(outside[0])
+            what = "q_alpha" if j == spec.elbow else f"q_nominal[{j}]"
+            raise MappingFileError(
+                f"{source}: spec.{what} = {q_ref[j]:g} rad is outside joint {j + 1}'s limits "
+                f"[{robot.q_min[j]:g}, {robot.q_max[j]:g}] rad; learn the mapping again"
+            )
 
 
 def save_mapping(path: str | Path, learned: LearnedMapping) -> None:
@@ -73,39 +106,155 @@ def save_mapping(path: str | Path, learned: LearnedMapping) -> None:
 
 
 def load_mapping(path: str | Path, robot: Robot | None = None) -> LearnedMapping:
-    """Read a mapping file; with ``robot``, refuse one made for another arm or profile."""
+    """Read a mapping file; with ``robot``, refuse one made for another arm or profile.
+
+    Every field is checked, its type (an integer is not a bool or a float), that it is
+    finite and within its range (`MAX_DEGREE`, `MAX_ABS_ALPHA`, scales in
+    [`MIN_SCALE`, `MAX_SCALE`], angles within ±2π [rad]); unknown fields are refused.
+
+    Raises:
+        MappingFileError: one line naming the file, the field and the fix.
+    """
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise MappingFileError(f"{path}: no such mapping file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise MappingFileError(f"{path}: not a readable mapping file ({exc})") from None
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise MappingFileError(f"{path}: not a catchmap mapping file (no format {FORMAT!r})")
-    if doc.get("version") != VERSION:
-        raise MappingFileError(
-            f"{path}: mapping file version {doc.get('version')} is not {VERSION}; "
-            "learn it again with this catchmap"
-        )
-    try:
-        spec_fields = dict(doc["spec"])
-        for key in ("mapped", "q_nominal", "center", "scale"):
-            spec_fields[key] = tuple(spec_fields[key])
-        spec = MappingSpec(**spec_fields)
-        alpha = np.array(doc["alpha"], dtype=float)
-        learned = LearnedMapping(
-            spec, alpha, str(doc["profile"]), str(doc["urdf_sha256"]), dict(doc.get("meta", {}))
-        )
-    except (KeyError, TypeError, ValueError) as exc:
-        raise MappingFileError(f"{path}: malformed mapping file ({exc})") from None
-    if alpha.shape != (spec.n_basis, spec.m) or not np.all(np.isfinite(alpha)):
-        raise MappingFileError(
-            f"{path}: alpha must be a finite {spec.n_basis}x{spec.m} array, got {alpha.shape}"
-        )
+    doc = _read_doc(path)
+    extra = set(doc) - set(_FIELDS)
+    missing = [key for key in _FIELDS if key not in doc and key != "meta"]
+    if extra or missing:
+        what = f"unknown field {sorted(extra)[0]!r}" if extra else f"no field {missing[0]!r}"
+        raise MappingFileError(f"{path}: {what}; write it with `catchmap learn`")
+    spec = _spec(path, doc["spec"])
+    alpha = _alpha(path, doc["alpha"], spec)
+    for key in ("profile", "urdf_sha256"):
+        if not isinstance(doc[key], str) or not doc[key]:
+            raise MappingFileError(f"{path}: {key} must be a name, got {_shown(doc[key])}")
+    meta = doc.get("meta", {})
+    if not isinstance(meta, dict):
+        raise MappingFileError(f"{path}: meta must be an object, got {_shown(meta)}")
+    learned = LearnedMapping(spec, alpha, doc["profile"], doc["urdf_sha256"], dict(meta))
     if robot is not None:
         learned.check_robot(robot, source=str(path))
     return learned
+
+
+def _read_doc(path: Path) -> dict:
+    """The file's JSON object, of our format and version."""
+    try:
+        text = read_regular(path, MAX_FILE_BYTES, MappingFileError).decode("utf-8")
+        doc = json.loads(text)
+    except FileNotFoundError:
+        raise MappingFileError(f"{path}: no such mapping file") from None
+    except OSError as exc:
+        raise MappingFileError(
+            f"{path}: not a readable mapping file ({exc.strerror}); check the path"
+        ) from None
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        what = "nested too deeply" if isinstance(exc, RecursionError) else exc
+        raise MappingFileError(f"{path}: not a readable mapping file ({what})") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise MappingFileError(f"{path}: not a catchmap mapping file (no format {FORMAT!r})")
+    version = doc.get("version")
+    if type(version) is not int or version != VERSION:
+        raise MappingFileError(
+            f"{path}: mapping file version {_shown(version)} is not this catchmap's "
+            f"(the integer {VERSION}); learn it again with `catchmap learn`"
+        )
+    return doc
+
+
+def _spec(path: Path, fields) -> MappingSpec:
+    """The mapping's structure, every field checked."""
+    if not isinstance(fields, dict) or set(fields) != set(_SPEC_FIELDS):
+        given = sorted(fields) if isinstance(fields, dict) else _shown(fields)
+        raise MappingFileError(
+            f"{path}: spec must be an object with the fields {', '.join(_SPEC_FIELDS)}, "
+            f"got {given}; learn the mapping again"
+        )
+    q_nominal = fields["q_nominal"]
+    if not isinstance(q_nominal, list) or not 3 <= len(q_nominal) <= 12:
+        raise MappingFileError(
+            f"{path}: spec.q_nominal must be a list of 3 to 12 joint angles [rad], "
+            f"got {_shown(q_nominal)}"
+        )
+    m = len(q_nominal)
+    angle = (-2.0 * np.pi, 2.0 * np.pi)
+    try:
+        spec = MappingSpec(
+            elbow=_integer(path, "spec.elbow", fields["elbow"], 0, m - 1),
+            q_alpha=_number(path, "spec.q_alpha", fields["q_alpha"], *angle),
+            mapped=tuple(
+                _integer(path, f"spec.mapped[{k}]", j, 0, m - 1)
+                for k, j in enumerate(_list(path, "spec.mapped", fields["mapped"], 3))
+            ),
+            q_nominal=_numbers(path, "spec.q_nominal", q_nominal, m, *angle),
+            degree=_integer(path, "spec.degree", fields["degree"], 2, MAX_DEGREE),
+            center=_numbers(path, "spec.center", fields["center"], 3, *angle),
+            scale=_numbers(path, "spec.scale", fields["scale"], 3, MIN_SCALE, MAX_SCALE),
+        )
+    except InvalidParameter as exc:
+        raise MappingFileError(f"{path}: spec: {exc}; learn the mapping again") from None
+    return spec
+
+
+def _alpha(path: Path, rows, spec: MappingSpec) -> np.ndarray:
+    """α*, shape (K, m), every entry a finite number within ±`MAX_ABS_ALPHA`."""
+    shape = f"{spec.n_basis}x{spec.m}"
+    if not isinstance(rows, list) or len(rows) != spec.n_basis:
+        raise MappingFileError(
+            f"{path}: alpha must be a finite {shape} array (one row per monomial), got "
+            f"{len(rows) if isinstance(rows, list) else _shown(rows)} rows"
+        )
+    alpha = [
+        _numbers(path, f"alpha[{k}]", row, spec.m, -MAX_ABS_ALPHA, MAX_ABS_ALPHA)
+        for k, row in enumerate(rows)
+    ]
+    return np.array(alpha, dtype=float)
+
+
+def _list(path: Path, where: str, value, n: int) -> list:
+    """``value``, checked to be a list of ``n`` entries."""
+    if not isinstance(value, list) or len(value) != n:
+        raise MappingFileError(f"{path}: {where} must be a list of {n}, got {_shown(value)}")
+    return value
+
+
+def _numbers(path: Path, where: str, value, n: int, low: float, high: float) -> tuple:
+    """A list of ``n`` finite numbers in [low, high], as a tuple of floats."""
+    entries = _list(path, where, value, n)
+    return tuple(_number(path, f"{where}[{k}]", v, low, high) for k, v in enumerate(entries))
+
+
+def _number(path: Path, where: str, value, low: float, high: float) -> float:
+    """A finite number (int or float, not bool) in [low, high], as a float."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        ok = False
+    else:
+        ok = math.isfinite(value) and low <= value <= high
+    if not ok:
+        raise MappingFileError(
+            f"{path}: {where} must be a finite number in [{low:g}, {high:g}], "
+            f"got {_shown(value)}; learn the mapping again"
+        )
+    return float(value)
+
+
+def _integer(path: Path, where: str, value, low: int, high: int) -> int:
+    """An integer (not bool, not float) in [low, high]."""
+    if type(value) is not int or not low <= value <= high:
+        raise MappingFileError(
+            f"{path}: {where} must be an integer in [{low}, {high}], got {_shown(value)}; "
+            "learn the mapping again"
+        )
+    return value
+
+
+def _shown(value) -> str:
+    """A JSON value as the file writes it, with its kind: ``"pi/2" (a string)``."""
+    kinds = {bool: "a boolean", int: "an integer", float: "a number", str: "a string"}
+    kinds |= {list: "a list", dict: "an object", type(None): "null"}
+    text = json.dumps(value) if not isinstance(value, list | dict) else "…"
+    if len(text) > 40:
+        text = text[:37] + "..."
+    return f"{text} ({kinds.get(type(value), type(value).__name__)})"
 
 
 def default_mapping_path(profile: str) -> Path:
