@@ -201,6 +201,9 @@ def test_a_failed_run_leaves_the_old_folder_as_it_was(tmp_path):
         raise RuntimeError("interrupted")
     assert {p.name: p.read_text() for p in out.iterdir()} == {"a.txt": "old"}
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
+    with pytest.raises(RuntimeError), replaced_folder(tmp_path / "a" / "b" / "c", _ours):
+        raise RuntimeError("interrupted")
+    assert [p.name for p in tmp_path.iterdir()] == ["out"], "no parent folder left either"
 
 
 def test_a_folder_with_foreign_files_or_above_the_cwd_is_refused(tmp_path, monkeypatch):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import uuid
 from collections.abc import Callable
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 
 
@@ -68,7 +68,7 @@ def read_regular(path: str | os.PathLike[str], max_bytes: int, error: type[Excep
     """
     path = Path(path)
     _check_regular(path, os.stat(path), max_bytes, error)
-    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
     with os.fdopen(fd, "rb") as f:
         _check_regular(path, os.fstat(fd), max_bytes, error)
         data = f.read(max_bytes + 1)
@@ -130,13 +130,15 @@ def replaced_folder(path: str | os.PathLike[str], owned: Callable[[Path], bool])
 
     Nothing of an earlier run survives (no stale file), and a failure leaves the old folder
     as it was: the block writes into a hidden sibling, swapped in by two renames at the end
-    (or removed on failure). ``path`` is checked first by `check_replaceable`.
+    (or removed on failure, with the parents this call created). ``path`` is checked first
+    by `check_replaceable`.
     """
     import shutil
 
     from catchmap.errors import CatchmapError
 
     path = check_replaceable(path, owned)
+    made = [p for p in (path.parent, *path.parent.parents) if not p.exists()]
     make_folder(path.parent)
     tag = uuid.uuid4().hex
     new, old = path.with_name(f".{path.name}.{tag}.tmp"), path.with_name(f".{path.name}.{tag}.old")
@@ -153,6 +155,9 @@ def replaced_folder(path: str | os.PathLike[str], owned: Callable[[Path], bool])
         if old.exists() and not path.exists():
             os.rename(old, path)
         shutil.rmtree(new, ignore_errors=True)
+        for folder in made:  # the parents this call created, deepest first, if still empty
+            with suppress(OSError):
+                folder.rmdir()
         if isinstance(exc, OSError):
             raise CatchmapError(
                 f"cannot write output folder {path}: {exc.strerror or exc}"
