@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import MISSING, asdict, dataclass, field, fields
 
 import numpy as np
 
@@ -37,6 +37,7 @@ class ThrowRecord:
         replay_error_m: for a replayed (recorded) throw, the largest distance of the
             simulated ball from the given flight before the first contact [m]; None for
             generated throws.
+        error: what was raised while running the throw (reason ``error``); "" otherwise.
     """
 
     name: str
@@ -59,12 +60,20 @@ class ThrowRecord:
     replay_error_m: float | None = None
     catch_kind: str = ""
     contact_gap_s: float = float("nan")
+    error: str = ""
 
     @classmethod
     def unreachable(cls, name: str, m: int) -> ThrowRecord:
         """The record of a throw whose ball never reaches the catching surface."""
         nan = float("nan")
         return cls(name, False, "unreachable", *[nan] * 5, [nan] * m, [nan] * m, *[nan] * 4)
+
+    @classmethod
+    def failed(cls, name: str, m: int, error: str) -> ThrowRecord:
+        """The record of a throw whose run raised ``error`` (a one-line description)."""
+        nan = float("nan")
+        fields = (*[nan] * 5, [nan] * m, [nan] * m, *[nan] * 4)
+        return cls(name, False, "error", *fields, error=error)
 
 
 @dataclass
@@ -88,14 +97,42 @@ class Log:
         self.qpos.append(qpos.copy())
 
 
+def json_ready(value):
+    """``value`` as strict JSON values: NaN and ±inf as None, NumPy scalars and arrays as
+    Python numbers and lists, tuples as lists, in nested dicts and lists too."""
+    if isinstance(value, dict):
+        return {key: json_ready(v) for key, v in value.items()}
+    if isinstance(value, list | tuple | np.ndarray):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
 def record_dict(record: ThrowRecord) -> dict:
-    """A record as plain JSON values (NaN as None, in lists too: strict JSON)."""
+    """A record as plain JSON values (NaN as None, in lists too: strict JSON); ``error``
+    only where the throw raised, so the records of throws that ran keep their keys."""
+    doc = json_ready(asdict(record))
+    if not record.error:
+        del doc["error"]
+    return doc
 
-    def plain(value):
-        if isinstance(value, list):
-            return [plain(v) for v in value]
-        if isinstance(value, float) and not np.isfinite(value):
-            return None
-        return value
 
-    return {key: plain(value) for key, value in asdict(record).items()}
+def record_from_dict(doc: dict) -> ThrowRecord:
+    """The record that :func:`record_dict` made ``doc`` from (None back to NaN).
+
+    Raises:
+        KeyError, TypeError: ``doc`` is not such a record.
+    """
+    nan = float("nan")
+    values = {}
+    for f in fields(ThrowRecord):
+        value = doc[f.name] if f.default is MISSING else doc.get(f.name, f.default)
+        if f.type == "float" and value is None:
+            value = nan
+        elif f.type == "list":
+            value = [nan if v is None else v for v in value]
+        values[f.name] = value
+    return ThrowRecord(**values)

@@ -28,6 +28,8 @@ class Summary:
     peak_qd_ratio_max: list
     seconds: float
     throws_per_second: float
+    sim_steps: int = 0
+    errors: int = 0
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -58,7 +60,12 @@ class Summary:
             ("peak |qd|/qd_max per joint", ", ".join(f"{v:.2f}" for v in self.peak_qd_ratio_max)),
             ("catches", ", ".join(f"{k}: {v}" for k, v in self.catch_kinds.items()) or "none"),
             ("misses", ", ".join(f"{k}: {v}" for k, v in self.miss_reasons.items()) or "none"),
-            ("throughput", f"{self.throws_per_second:.2f} throws/s ({self.seconds:.0f} s)"),
+            ("errors (throws that raised)", f"{self.errors}"),
+            (
+                "throughput",
+                f"{self.throws_per_second:.2f} throws/s ({self.seconds:.0f} s, "
+                f"{self.sim_steps} simulated steps)",
+            ),
         ]
         width = max(len(k) for k, _ in rows)
         return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
@@ -75,8 +82,10 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return (float(max(0.0, centre - half)), float(min(1.0, centre + half)))
 
 
-def summarize(records: list[ThrowRecord], seconds: float) -> Summary:
-    """Success rate, its interval, error statistics and miss reasons."""
+def summarize(records: list[ThrowRecord], seconds: float, sim_steps: int = 0) -> Summary:
+    """Success rate, its interval, error statistics, miss reasons and the throws that
+    raised (not caught, counted apart from the misses); ``sim_steps``: the simulated steps
+    the throws took, in total."""
 
     def stats(values):
         v = np.array([x for x in values if np.isfinite(x)])
@@ -90,7 +99,7 @@ def summarize(records: list[ThrowRecord], seconds: float) -> Summary:
         n=len(records),
         success_rate=len(caught) / max(len(records), 1),
         success_ci95=wilson_interval(len(caught), len(records)),
-        miss_reasons=dict(Counter(r.reason for r in records if not r.success)),
+        miss_reasons=dict(Counter(r.reason for r in records if not r.success and not r.error)),
         catch_kinds=dict(Counter(r.catch_kind for r in records if r.success)),
         pos_error_m=stats(r.pos_error_m for r in records),
         rel_speed_mps=stats(r.rel_speed_mps for r in records),
@@ -105,4 +114,6 @@ def summarize(records: list[ThrowRecord], seconds: float) -> Summary:
         else [],
         seconds=seconds,
         throws_per_second=len(records) / seconds if seconds > 0 else float("nan"),
+        sim_steps=sim_steps,
+        errors=sum(1 for r in records if r.error),
     )
