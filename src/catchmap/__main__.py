@@ -68,7 +68,38 @@ def _add_eval(sub) -> None:
     ev.add_argument("--trace", type=Path, help="write each throw's simulated ball here (CSV)")
     ev.add_argument("--mapping", type=Path, help="mapping file (default: the shipped one)")
     ev.add_argument("--json", type=Path, help="write the summary and every throw's record here")
-    ev.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
+    ev.add_argument(
+        "--jsonl",
+        type=Path,
+        help="stream each finished throw's record here as it finishes (JSON Lines), kept "
+        "if the run stops; default with --json: beside it (X.json -> X.jsonl), removed "
+        "once X.json is written",
+    )
+    ev.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the campaign in --jsonl (or beside --json): skip the throws it "
+        "holds; refused if it holds another campaign",
+    )
+    ev.add_argument(
+        "--workers",
+        type=int,
+        default=0,
+        help="processes or Ray actors (default: all cores, at most the cores; with "
+        "--address: all the cluster's CPUs)",
+    )
+    ev.add_argument(
+        "--backend",
+        choices=("process", "ray"),  # catchmap.evaluation.campaign.BACKENDS, not imported here
+        default="process",
+        help="where throws run: local processes, or Ray actors holding one rig each "
+        "(pip install 'catchmap[ray]')",
+    )
+    ev.add_argument(
+        "--address",
+        help="with --backend ray: the Ray cluster's address, HOST:6379 (default: start a "
+        "local Ray on loopback)",
+    )
     _add_vision(ev)
     ev.add_argument(
         "--pixel-noise", type=float, help="pixel intensity noise, fraction of full scale (0.05)"
@@ -188,68 +219,157 @@ def _vision_config(args: argparse.Namespace):
     return VisionConfig(**fields, distractor=args.distractor)
 
 
+def _checked_backend(args: argparse.Namespace) -> None:
+    """Refuse --address without Ray, and Ray where it is not installed."""
+    import importlib.util
+
+    if args.address is not None and args.backend != "ray":
+        raise CatchmapError("--address is a Ray cluster's; it means nothing without --backend ray")
+    if args.backend == "ray" and importlib.util.find_spec("ray") is None:
+        raise CatchmapError("--backend ray needs Ray: pip install 'catchmap[ray]'")
+
+
 def _checked_counts(args: argparse.Namespace) -> int:
-    """The worker count (at most the cores, with a note); refuse counts that make no sense."""
+    """The worker count (at most the cores, with a note); refuse counts that make no sense.
+    On a Ray cluster (--address) the cluster's CPUs bound it, not this machine's."""
     import os
 
     cores = os.cpu_count() or 1
     if args.workers < 0:
         raise CatchmapError(f"--workers must be 0 (all cores) or more, got {args.workers}")
+    if args.backend == "ray" and args.address is not None:
+        return args.workers
     if args.workers > cores:
         print(f"note: --workers {args.workers} capped at the {cores} cores of this machine")
     return min(args.workers, cores) if args.workers > 0 else cores
 
 
-def _check_writable(path: Path | None, flag: str) -> None:
-    """Refuse, before any work, an output file whose folder cannot be written."""
+def _check_writable(path: Path | None, flag: str, folder: bool = False) -> None:
+    """Refuse, before any work, an output file (or ``folder``) that cannot be written: its
+    nearest existing folder must be writable, and the path itself not of the other kind."""
     import os
 
     if path is None:
         return
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir() or not os.access(folder, os.W_OK):
+    if path.exists() and path.is_dir() != folder:
+        kind = "a file" if folder else "a folder"
+        raise CatchmapError(f"{flag} {path} is {kind}; give {'a folder' if folder else 'a file'}")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise CatchmapError(f"{flag} {path} cannot be written")
+    existing = path.parent
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir() or not os.access(existing, os.W_OK):
         raise CatchmapError(f"{flag} {path}: its folder does not exist or cannot be written")
+    if not folder and existing != path.parent:
+        raise CatchmapError(f"{flag} {path}: its folder does not exist; create it first")
+
+
+def _campaign(args: argparse.Namespace, n: int, vision_config) -> dict:
+    """What identifies an eval campaign: a stream resumed must have been written for it."""
+    import hashlib
+
+    generated = args.throws is None
+    mapping = None
+    if args.mapping is not None:
+        digest = hashlib.sha256(args.mapping.read_bytes()).hexdigest()
+        mapping = {"path": str(args.mapping), "sha256": digest}
+    return {
+        "throws": None if generated else str(args.throws),
+        "scenario": (args.scenario or "paper") if generated else None,
+        "seed": args.seed if generated else None,
+        "n": n,
+        "profile": args.profile,
+        "mapping": mapping,
+        "vision": args.vision,
+        "vision_config": vars(vision_config) if args.vision != "ideal" else None,
+    }
+
+
+def _eval_stream(args: argparse.Namespace, n: int, vision_config):
+    """The JSON Lines stream of finished throws (--jsonl, else beside --json; None without
+    either), and whether it is only a safeguard for --json (removed once that is written)."""
+    from catchmap.evaluation.campaign import RecordStream
+
+    path, implicit = args.jsonl, args.jsonl is None and args.json is not None
+    if implicit:
+        path = args.json.with_suffix(".jsonl")
+    if path is None:
+        if args.resume:
+            raise CatchmapError("--resume continues the throws streamed to --jsonl (or --json)")
+        return None, False
+    if args.json is not None and path.resolve() == args.json.resolve():
+        raise CatchmapError(f"--jsonl {path} is the --json file; give them different names")
+    return RecordStream(path, _campaign(args, n, vision_config), args.resume), implicit
+
+
+def _interrupted(stream, n: int) -> str:
+    if stream is None or stream.count == 0:
+        kept = "nothing was kept" if stream is None else f"no throw had finished ({stream.path})"
+        return f"interrupted: {kept}; give --jsonl or --json to keep finished throws"
+    return (
+        f"interrupted: {stream.count} of {n} throws are kept in {stream.path}; "
+        "rerun the same command with --resume to finish"
+    )
 
 
 def _eval(args: argparse.Namespace) -> None:
     from catchmap.evaluation.campaign import evaluate_many
-    from catchmap.evaluation.record import record_dict
 
+    _checked_backend(args)
     vision_config = _vision_config(args)
     workers = _checked_counts(args)
-    _check_writable(args.json, "--json")
+    for flag, path in (("--json", args.json), ("--jsonl", args.jsonl)):
+        _check_writable(path, flag)
+    _check_writable(args.trace, "--trace", folder=True)
     throws = _eval_throws(args)
-    if args.trace is not None:
-        make_folder(args.trace)
     if args.mapping is not None:
         from catchmap.arm.robot import Robot
         from catchmap.mapping.learned import load_mapping
 
         load_mapping(args.mapping, Robot(args.profile))  # refuse a wrong file before forking
-    records, summary = evaluate_many(
-        throws,
-        args.profile,
-        args.mapping,
-        workers,
-        progress=True,
-        vision=args.vision,
-        vision_config=vision_config,
-        trace_dir=args.trace,
-    )
+    stream, implicit = _eval_stream(args, len(throws), vision_config)
+    if args.trace is not None:
+        make_folder(args.trace)
+    try:
+        records, summary = evaluate_many(
+            throws,
+            args.profile,
+            args.mapping,
+            workers,
+            progress=True,
+            vision=args.vision,
+            vision_config=vision_config,
+            trace_dir=args.trace,
+            backend=args.backend,
+            address=args.address,
+            stream=stream,
+        )
+    except KeyboardInterrupt:
+        raise CatchmapError(_interrupted(stream, len(throws))) from None
     source = args.throws or f"{args.scenario or 'paper'} family, seed {args.seed}"
     print(f"profile {args.profile}, vision {args.vision}, {len(throws)} throws ({source})")
     print(summary.table())
     if args.json is not None:
-        doc = {
-            **summary.as_dict(),
-            "profile": args.profile,
-            "scenario": None if args.throws else (args.scenario or "paper"),
-            "vision": args.vision,
-            "vision_config": vars(vision_config) if args.vision != "ideal" else None,
-            "throws": [record_dict(r) for r in records],
-        }
-        write_json(args.json, doc)
-        print(f"wrote {args.json}")
+        _write_eval_json(args, summary, records, vision_config)
+        if implicit:
+            stream.remove()
+
+
+def _write_eval_json(args: argparse.Namespace, summary, records, vision_config) -> None:
+    from catchmap.evaluation.record import json_ready, record_dict
+
+    doc = {
+        **summary.as_dict(),
+        "profile": args.profile,
+        "scenario": None if args.throws else (args.scenario or "paper"),
+        "vision": args.vision,
+        "vision_config": vars(vision_config) if args.vision != "ideal" else None,
+        "backend": args.backend,
+        "throws": [record_dict(r) for r in records],
+    }
+    write_json(args.json, json_ready(doc))
+    print(f"wrote {args.json}")
 
 
 def _mocap(args: argparse.Namespace) -> None:

@@ -1,0 +1,213 @@
+"""Campaigns lose nothing finished (a JSON Lines stream, resume, a failing throw kept),
+write strict JSON, check their outputs first, and run the same on Ray as on processes."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import catchmap
+from catchmap.__main__ import main
+from catchmap.ball.scenarios import generate_throws
+from catchmap.ball.throw_file import read_throws
+from catchmap.evaluation import campaign
+from catchmap.evaluation.campaign import evaluate_many
+from catchmap.evaluation.record import ThrowRecord, record_dict, record_from_dict
+
+EVAL = ["eval", "--seed", "4", "--vision", "ideal", "--workers", "1"]
+
+
+def _refuse_constant(name):
+    raise ValueError(f"not strict JSON: {name}")
+
+
+def strict_json(text: str):
+    """JSON that must be strict: NaN or Infinity anywhere is an error."""
+    return json.loads(text, parse_constant=_refuse_constant)
+
+
+def stream_lines(path: Path) -> list:
+    return [strict_json(line) for line in path.read_text().splitlines()]
+
+
+def _env() -> dict:
+    """The environment of a child `catchmap`: these sources first on its path."""
+    src = str(Path(catchmap.__file__).parents[1])
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([src, os.environ.get("PYTHONPATH", "")])}
+
+
+def test_records_survive_strict_json_and_come_back_the_same():
+    for record in (
+        ThrowRecord.unreachable("a", 4),
+        ThrowRecord.failed("b", 4, "RuntimeError: boom (at x.py:1)"),
+    ):
+        doc = record_dict(record)
+        text = json.dumps(doc, allow_nan=False)
+        assert record_dict(record_from_dict(strict_json(text))) == doc
+    assert "error" not in record_dict(ThrowRecord.unreachable("a", 4))
+    assert record_dict(ThrowRecord.failed("b", 4, "x"))["reason"] == "error"
+
+
+def test_a_resumed_campaign_gives_the_records_of_an_uninterrupted_one(tmp_path, monkeypatch):
+    stream, full, resumed = tmp_path / "s.jsonl", tmp_path / "a.json", tmp_path / "b.json"
+    trace = tmp_path / "trace"
+    argv = [*EVAL, "--n", "3", "--jsonl", str(stream)]
+    assert main([*argv, "--json", str(full), "--trace", str(trace)]) == 0
+    lines = stream_lines(stream)
+    assert lines[0]["catchmap_eval"]["seed"] == 4 and [d["index"] for d in lines[1:]] == [0, 1, 2]
+    doc = strict_json(full.read_text())
+    # sim_steps: every simulated 1 ms step, as many as the trace has rows.
+    steps = [len(t.t_s) for t in read_throws(trace)]
+    assert [d["sim_steps"] for d in lines[1:]] == steps and doc["sim_steps"] == sum(steps) > 0
+
+    # As if killed while writing the third throw's line: two throws kept, a line cut short.
+    kept = stream.read_text().splitlines(keepends=True)[:3]
+    stream.write_text("".join(kept) + '{"index": 2, "name": "se')
+    ran = []
+    run = campaign.Runner.run
+    monkeypatch.setattr(campaign.Runner, "run", lambda self, t: ran.append(t.name) or run(self, t))
+    assert main([*argv, "--json", str(resumed), "--resume"]) == 0
+    assert ran == [lines[3]["name"]], "only the throw not kept runs again"
+    again = strict_json(resumed.read_text())
+    assert again["throws"] == doc["throws"] and again["sim_steps"] == doc["sim_steps"]
+    assert stream_lines(stream) == lines, "the cut line dropped, the throw's line written whole"
+
+
+def test_a_stream_of_another_run_is_refused_in_one_line_and_left_alone(tmp_path, capsys):
+    stream = tmp_path / "s.jsonl"
+    assert main([*EVAL, "--n", "1", "--jsonl", str(stream)]) == 0
+    capsys.readouterr()
+    before = stream.read_bytes()
+    other = tmp_path / "other.jsonl"
+    other.write_text('{"name": "not a campaign"}\n')
+    for argv, says in (
+        ([*EVAL, "--n", "1", "--jsonl", str(stream)], "add --resume"),
+        ([*EVAL, "--n", "2", "--jsonl", str(stream), "--resume"], "(n 1 there, 2 here)"),
+        (
+            [
+                "eval",
+                "--seed",
+                "5",
+                "--vision",
+                "ideal",
+                "--n",
+                "1",
+                "--jsonl",
+                str(stream),
+                "--resume",
+            ],
+            "(seed 4 there, 5 here)",
+        ),
+        ([*EVAL, "--n", "1", "--jsonl", str(other), "--resume"], "not a catchmap eval stream"),
+    ):
+        assert main(argv) == 1
+        err = capsys.readouterr().err.strip()
+        assert says in err and "\n" not in err, err
+    assert stream.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["other.jsonl", "s.jsonl"]
+
+
+def test_a_throw_that_raises_is_recorded_and_the_campaign_goes_on(tmp_path, monkeypatch):
+    throws = generate_throws(3, seed=4)
+    real = campaign.run_throw
+
+    def run_throw(throw, **options):
+        if throw.name == throws[1].name:
+            raise RuntimeError("the simulation\nexploded")
+        return real(throw, **options)
+
+    monkeypatch.setattr(campaign, "run_throw", run_throw)
+    out, stream = tmp_path / "e.json", tmp_path / "e.jsonl"
+    assert main([*EVAL, "--n", "3", "--json", str(out), "--jsonl", str(stream)]) == 0
+    doc = strict_json(out.read_text())
+    failed = doc["throws"][1]
+    assert doc["errors"] == 1 and "error" not in doc["miss_reasons"]
+    assert failed["reason"] == "error" and failed["success"] is False
+    assert failed["error"].startswith("RuntimeError: the simulation exploded (at test_campaign")
+    assert failed["t0_s"] is None, "NaN written as null"
+    assert all("error" not in d for i, d in enumerate(doc["throws"]) if i != 1)
+    assert [d.get("error", "") for d in stream_lines(stream)[1:]] == ["", failed["error"], ""]
+
+
+def test_ctrl_c_keeps_finished_throws_and_says_how_to_resume(tmp_path):
+    stream = tmp_path / "s.jsonl"
+    argv = ["eval", "--n", "40", "--seed", "4", "--vision", "ideal", "--workers", "2"]
+    child = subprocess.Popen(
+        [sys.executable, "-m", "catchmap", *argv, "--jsonl", str(stream)],
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, as a terminal's foreground job
+    )
+    deadline = time.monotonic() + 300  # a guard against a hang, not a timing
+    while child.poll() is None and time.monotonic() < deadline:
+        if stream.exists() and stream.read_text().count("\n") >= 3:
+            break
+        time.sleep(0.2)
+    assert child.poll() is None, "the campaign ended before it could be interrupted"
+    os.killpg(child.pid, signal.SIGINT)  # Ctrl-C reaches the parent and its workers
+    _, err = child.communicate(timeout=120)
+    assert child.returncode == 1
+    message = err.replace("\r", "\n").strip().splitlines()[-1]
+    assert message.startswith("catchmap eval: error: interrupted: ")
+    assert "--resume" in message and "Traceback" not in err, err
+    lines = stream_lines(stream)
+    assert len(lines) >= 3 and f"{len(lines) - 1} of 40 throws are kept" in message
+
+
+@pytest.mark.parametrize(
+    "extra, says",
+    [
+        (["--jsonl", "{tmp}/missing/s.jsonl"], "--jsonl"),
+        (["--json", "{tmp}/missing/e.json"], "--json {tmp}/missing/e.json"),
+        (["--trace", "{tmp}/blocker"], "is a file; give a folder"),
+        (["--trace", "{tmp}/blocker/sub"], "--trace"),
+        (["--json", "{tmp}"], "is a folder; give a file"),
+        (["--json", "{tmp}/e.json", "--jsonl", "{tmp}/e.json"], "different names"),
+        (["--resume"], "--resume"),
+        (["--address", "127.0.0.1:6379"], "--backend ray"),
+    ],
+)
+def test_outputs_and_flags_are_checked_before_any_work(tmp_path, capsys, extra, says):
+    blocker = tmp_path / "blocker"
+    blocker.write_text("a file")
+    extra = [e.format(tmp=tmp_path) for e in extra]
+    assert main([*EVAL, "--n", "1", *extra]) == 1
+    err = capsys.readouterr().err.strip()
+    assert says.format(tmp=tmp_path) in err and "\n" not in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["blocker"], "nothing written"
+
+
+def test_workers_beyond_the_cores_are_capped_with_a_note(capsys):
+    assert main(["eval", "--n", "1", "--vision", "ideal", "--workers", "1000"]) == 0
+    assert f"--workers 1000 capped at the {os.cpu_count()} cores" in capsys.readouterr().out
+
+
+def test_the_process_backend_never_imports_ray():
+    code = (
+        "import sys, catchmap, catchmap.__main__\n"
+        "from catchmap.ball.scenarios import generate_throws\n"
+        "from catchmap.evaluation.campaign import evaluate_many\n"
+        "evaluate_many(generate_throws(1, seed=4))\n"
+        "assert 'ray' not in sys.modules, 'ray imported'\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True)
+    assert result.returncode == 0, result.stderr.decode()
+
+
+def test_ray_backend_gives_the_process_backends_records():
+    import ray  # the test extra installs it
+
+    throws = generate_throws(3, seed=4)
+    records, summary = evaluate_many(throws, workers=1)
+    # A local Ray on loopback with 2 CPUs, started and shut down by the campaign.
+    on_ray, ray_summary = evaluate_many(throws, workers=2, backend="ray")
+    assert not ray.is_initialized()
+    assert [record_dict(r) for r in on_ray] == [record_dict(r) for r in records]
+    assert ray_summary.sim_steps == summary.sim_steps > 0
