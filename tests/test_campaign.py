@@ -76,6 +76,10 @@ def test_a_resumed_campaign_gives_the_records_of_an_uninterrupted_one(tmp_path, 
     again = strict_json(resumed.read_text())
     assert again["throws"] == doc["throws"] and again["sim_steps"] == doc["sim_steps"]
     assert stream_lines(stream) == lines, "the cut line dropped, the throw's line written whole"
+    # Every throw kept: a rerun builds no rig, runs nothing and still writes the summary.
+    monkeypatch.setattr(campaign, "build_rig", lambda **_: pytest.fail("a rig for nothing"))
+    assert main([*argv, "--json", str(resumed), "--resume"]) == 0
+    assert strict_json(resumed.read_text())["throws"] == doc["throws"]
 
 
 def test_a_stream_of_another_run_is_refused_in_one_line_and_left_alone(tmp_path, capsys):
@@ -131,7 +135,10 @@ def test_a_throw_that_raises_is_recorded_and_the_campaign_goes_on(tmp_path, monk
     assert failed["error"].startswith("RuntimeError: the simulation exploded (at test_campaign")
     assert failed["t0_s"] is None, "NaN written as null"
     assert all("error" not in d for i, d in enumerate(doc["throws"]) if i != 1)
-    assert [d.get("error", "") for d in stream_lines(stream)[1:]] == ["", failed["error"], ""]
+    lines = stream_lines(stream)[1:]
+    assert [d.get("error", "") for d in lines] == ["", failed["error"], ""]
+    steps = [d["sim_steps"] for d in lines]
+    assert steps[0] > 0 and steps[1] == 0 and steps[2] > 0, "no step counted for a throw not run"
 
 
 def test_ctrl_c_keeps_finished_throws_and_says_how_to_resume(tmp_path):

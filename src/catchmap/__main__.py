@@ -304,9 +304,10 @@ def _eval_stream(args: argparse.Namespace, n: int, vision_config):
 
 
 def _interrupted(stream, n: int) -> str:
-    if stream is None or stream.count == 0:
-        kept = "nothing was kept" if stream is None else f"no throw had finished ({stream.path})"
-        return f"interrupted: {kept}; give --jsonl or --json to keep finished throws"
+    if stream is None:
+        return "interrupted: nothing was kept; give --jsonl or --json to keep finished throws"
+    if stream.count == 0:
+        return "interrupted before any throw had finished: nothing to resume"
     return (
         f"interrupted: {stream.count} of {n} throws are kept in {stream.path}; "
         "rerun the same command with --resume to finish"

@@ -11,6 +11,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
+import mujoco
 import numpy as np
 
 from catchmap.ball.throw import Throw
@@ -46,12 +47,16 @@ class Runner:
     def run(self, throw: Throw) -> Finished:
         """Run one throw. An exception inside it becomes the throw's ``error`` record, so
         that one throw cannot stop a campaign."""
-        trace: list = []  # one row per simulated step: the step count, and --trace
+        # MuJoCo counts its own steps (reset zeroes the count; an unreachable throw, not
+        # simulated, is not reset): the simulated steps at no cost per step.
+        steps = self.rig.sim.data.timer[mujoco.mjtTimer.mjTIMER_STEP]
+        steps.number = 0
+        trace = [] if self.keep_trace else None
         try:
             record = run_throw(throw, rig=self.rig, trace=trace)
         except Exception as exc:
             record = ThrowRecord.failed(throw.name, self.rig.robot.nq, describe(exc))
-        return Finished(record, len(trace), trace if self.keep_trace else None)
+        return Finished(record, int(steps.number), trace)
 
 
 def describe(exc: BaseException) -> str:
@@ -108,7 +113,7 @@ def _start_ray(ray, address: str | None, workers: int) -> None:
 
     options = {"include_dashboard": False, "logging_level": logging.WARNING}
     if address is None:
-        options.update(address="local", num_cpus=workers, _node_ip_address="127.0.0.1")
+        options.update(address="local", num_cpus=workers or None, _node_ip_address="127.0.0.1")
     else:
         options.update(address=address)
     try:
@@ -142,9 +147,9 @@ def _ray_results(throws, workers: int, rig_options: dict, keep_trace: bool, addr
 
     rig_options = _portable(rig_options)
     started_here = not ray.is_initialized()
-    if started_here:
-        _start_ray(ray, address, workers)
     try:
+        if started_here:
+            _start_ray(ray, address, workers)
         cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
         if workers > cpus:
             print(f"note: --workers {workers} capped at the {cpus} CPUs of the Ray cluster")
@@ -337,7 +342,9 @@ def evaluate_many(
 
         bar = tqdm(total=len(throws), initial=len(finished), desc="throws", unit="throw")
     pending = [throws[i] for i in todo]
-    if backend == "ray":
+    if not pending:  # all kept already: no workers to start
+        results = (done for done in ())
+    elif backend == "ray":
         results = _ray_results(pending, workers, rig_options, trace_dir is not None, address)
     else:
         results = _process_results(pending, workers, rig_options, trace_dir is not None)
