@@ -120,20 +120,15 @@ def test_a_ball_seen_too_late_is_declined(controller, throw):
     assert all(np.all(np.abs(c.tau) <= ROBOT.tau_max) for c in commands)
 
 
-def test_a_ball_behind_the_base_keeps_every_reference_inside_the_limits(controller):
-    # A ball passing 0.4 m behind the base: the mapping's joint targets would leave the
-    # limits (J1 beyond ±2.6); the references the servo tracks do not.
-    p0, v = np.array([3.0, 0.3, 1.6]), np.array([-8.0, -0.4, 2.0])
-    t = np.arange(0.0, 0.6, 1e-3)
-    p = p0 + np.outer(t, v) + 0.5 * np.outer(t**2, [0.0, 0.0, -9.81])
-    ball = lambda k: BallState(t[k], p[k], v + np.array([0, 0, -9.81]) * t[k], acceleration(v))
-    controller.reset()
-    commands, held = [], False
-    for k in range(len(t)):
-        commands.append(controller.step(t[k], ball(k), JointState(Q_READY.copy(), np.zeros(4))))
-        held |= bool(controller.shield.engaged.any())
-    assert held, "the mapping's targets must have reached a limit for this test to mean much"
-    q_des = np.array([c.q_des for c in commands])
-    qd_des = np.array([c.qd_des for c in commands])
-    assert np.all(q_des >= ROBOT.q_min) and np.all(q_des <= ROBOT.q_max)
-    assert np.all(np.abs(qd_des) <= ROBOT.qd_max + 1e-9)
+def test_balls_behind_and_past_the_base_leave_the_arm_within_its_limits():
+    # Off-nominal balls (the ``stray`` family), simulated in MuJoCo: one thrown from behind
+    # the arm, where the mapping turns J1 past its limit (without the limit shield the arm
+    # ends 0.2 rad beyond it), one behind the base and one at the pedestal.
+    from catchmap.evaluation.episode import build_rig, run_throw
+
+    rig = build_rig()
+    throws = generate_throws(6, seed=1, scenario="stray")
+    for throw in (throws[5], throws[1], throws[4]):
+        record = run_throw(throw, rig=rig)
+        assert record.reason != "unreachable", "the test needs a throw that is simulated"
+        assert record.joint_limit_margin_rad >= 0.0, (throw.name, record)
