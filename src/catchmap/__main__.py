@@ -328,9 +328,11 @@ def _learn(args: argparse.Namespace) -> None:
     learned, summary = learn_mapping(config, train_throws=throws, progress=True)
     save_mapping(args.out, learned)
     train, solver = summary["train"], summary["solver"]
+    verdict = "converged" if solver["converged"] else "NOT converged"
     print(
         f"learned α* for profile {args.profile} from {train['n']} throws in "
-        f"{summary['seconds']:.1f} s ({solver['status']}, {solver['iterations']} iterations)"
+        f"{summary['seconds']:.1f} s: {verdict} ({solver['status']}, "
+        f"{solver['iterations']} iterations)"
     )
     print(
         f"catch feasible (required joint speed within limits) for "
@@ -347,6 +349,8 @@ def _learn(args: argparse.Namespace) -> None:
             )
     for line in train["excluded"]:
         print(f"not learned from (reported only): {line}")
+    for line in summary["notes"]:
+        print(f"note: {line}")
     print(f"wrote {args.out}")
     if args.json is not None:
         write_json(args.json, summary)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from catchmap.arm.robot import Q_READY, Robot, model_hash
-from catchmap.ball.flight import flight_states
+from catchmap.ball.flight import FlightStates, flight_states, fly_many
 from catchmap.ball.scenarios import generate_throws
 from catchmap.errors import CatchmapError, UnreachableThrow
 from catchmap.learning.problem import ThrowData, build_problem, fit_scaling, prepare
@@ -28,9 +28,10 @@ class LearnConfig:
         profile: arm profile. n_train, seed: training throws (generated, unless given).
         n_heldout, heldout_seed: held-out throws, another seed, for the report.
         degree: polynomial order N. stride, margin: see
-            :func:`catchmap.learning.problem.build_problem`; max_iter: SLSQP's cap.
+            :func:`catchmap.learning.problem.build_problem`; max_iter: the solver's cap.
         exclude_ratio: a training throw whose unoptimized motion (α* = 0 with its start
-            correction) needs more than this multiple of a limit is reported, not learned.
+            correction) needs more than this multiple of what its catch alone needs (or of
+            a limit, when the catch is within the limits) is reported, not learned.
     """
 
     profile: str = "highspeed"
@@ -41,20 +42,38 @@ class LearnConfig:
     degree: int = 4
     stride: int = 4
     margin: float = 0.95
-    max_iter: int = 150
+    max_iter: int = 100
     exclude_ratio: float = 3.0
 
 
+def _flights(throws) -> list[FlightStates]:
+    """Every throw's flight at 1 kHz, the generated ones flown in one batch: the integration
+    is per ball, so each flight is the one :func:`flight_states` gives, in a fraction of
+    the time."""
+    generated = [t for t in throws if t.generated]
+    flown = {}
+    if generated:
+        dt_s = 1e-3
+        durations = [float(t.t_s[-1] - t.t_s[0]) for t in generated]
+        t_s, p, v, a = fly_many(generated, max(durations), dt_s)
+        for b, (throw, duration) in enumerate(zip(generated, durations, strict=True)):
+            n = round(duration / dt_s) + 1
+            flown[id(throw)] = FlightStates(
+                t_s[:n] + float(throw.t_s[0]), p[:n, b], v[:n, b], a[:n, b]
+            )
+    return [flown[id(t)] if id(t) in flown else flight_states(t) for t in throws]
+
+
 def _trace_all(mapping, throws, fast, desc, progress):
-    iterator = throws
+    pairs = list(zip(throws, _flights(throws), strict=True))
     if progress:
         from tqdm import tqdm
 
-        iterator = tqdm(throws, desc=desc, unit="throw", leave=False)
+        pairs = tqdm(pairs, desc=desc, unit="throw", leave=False)
     traces, skipped = [], []
-    for throw in iterator:
+    for throw, states in pairs:
         try:
-            traces.append(trace_throw(mapping, flight_states(throw), throw.name, fast=fast))
+            traces.append(trace_throw(mapping, states, throw.name, fast=fast))
         except UnreachableThrow as exc:
             skipped.append(str(exc))
     return traces, skipped
@@ -62,18 +81,23 @@ def _trace_all(mapping, throws, fast, desc, progress):
 
 def _split_hopeless(robot, mapping, datas, exclude_ratio):
     """A throw whose start correction alone asks several times a limit (a ball first seen
-    close to the catching surface) would take the one slack for itself and leave the others
-    unoptimized: such throws are reported, not learned from."""
+    close to the catching surface) would take the slack for itself and leave the others
+    unoptimized: such throws are reported, not learned from. The joint speed at the catch
+    is the same for every α (DESIGN §1), so a throw is judged against what its catch
+    needs, not against the limit alone: an arm too slow for every catch (``stock``) still
+    learns the best α under its limits."""
 
     def demand(d: ThrowData) -> float:
         report = report_throw(robot, d, mapping.zero_alpha())
-        return float(max(np.max(report.peak_tau), np.max(report.peak_qd)))
+        needed = max(float(np.max(report.peak_tau)), float(np.max(report.peak_qd)))
+        return needed / max(report.catch_speed_ratio, 1.0)
 
     hopeless = [d for d in datas if demand(d) > exclude_ratio]
     learned_from = [d for d in datas if not any(d is h for h in hopeless)]
     if len(learned_from) < 3:
         raise CatchmapError(
-            f"only {len(learned_from)} training throws can be brought near the limits; give "
+            f"only {len(learned_from)} training throws can be brought near the limits (the "
+            f"others' start corrections need more than {exclude_ratio:g}x a limit); give "
             "throws first seen farther from the arm"
         )
     return learned_from, hopeless
@@ -81,14 +105,29 @@ def _split_hopeless(robot, mapping, datas, exclude_ratio):
 
 def _solver_summary(result: LearnResult) -> dict:
     return {
-        "method": "SLSQP",
+        "method": "SQP (Gauss-Newton model, samplewise limits, QP by DAQP)",
         "status": result.status,
-        "success": result.success,
         "converged": result.is_optimal(),
         "iterations": result.iterations,
         "seconds": round(result.seconds, 3),
+        "objective": result.objective,
+        "kkt_residual": result.kkt_residual,
         "slack": result.slack,
     }
+
+
+def _notes(train: dict) -> list[str]:
+    """What a reader of the summary must know: limits no α can meet."""
+    notes = []
+    if train["catch_feasible_fraction"] < 1.0:
+        notes.append(
+            f"{1.0 - train['catch_feasible_fraction']:.0%} of the training throws cannot be "
+            f"caught within this arm's speed limits: the catch alone needs up to "
+            f"{train['catch_speed_ratio_max']:.2f}x a speed limit, whatever α is (DESIGN §1)"
+        )
+    if train["within_limits_fraction"] == 0.0:
+        notes.append("no training throw runs within all limits under the learned α*")
+    return notes
 
 
 def _training_traces(config, robot, mapping, fast, train_throws, progress):
@@ -134,11 +173,12 @@ def learn_mapping(config: LearnConfig = LearnConfig(), train_throws=None, progre
         **summarize_reports(robot, datas, result.alpha),
         "skipped": skipped,
         "excluded": [
-            f"{d.trace.name}: its start correction alone needs more than "
-            f"{config.exclude_ratio:g}x a limit"
+            f"{d.trace.name}: its start correction needs more than "
+            f"{config.exclude_ratio:g}x a limit (or than its catch needs)"
             for d in hopeless
         ],
     }
+    summary["notes"] = _notes(summary["train"])
     if config.n_heldout > 0:
         held = generate_throws(config.n_heldout, seed=config.heldout_seed, robot=robot)
         held_traces, held_skipped = _trace_all(mapping, held, fast, "held-out throws", progress)

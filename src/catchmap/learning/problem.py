@@ -1,12 +1,14 @@
-"""Eq. 11 built as a smooth optimization problem over α* (and one slack).
+"""Eq. 11 built as an optimization problem over α*, with its limits sample by sample.
 
 Every sample throw is evaluated with its own start correction (eq. 10), so α* is optimal
 for what runs. Because q_c and its derivatives do not depend on α, each throw is traced
 once (:func:`catchmap.mapping.trace.trace_throw`); the desired motion is then affine in α*,
-and only eq. 12's torque is nonlinear. Limits (torque, velocity, joint position) are soft:
-one slack, penalized, so that a training set no α can serve still yields the best α and an
-honest report of what remains violated. Gradients are exact: the desired motion is affine
-in α*, and Pinocchio gives the analytical derivatives of eq. 12's torque.
+and only eq. 12's torque is nonlinear. The limits (torque, velocity, joint position) hold
+at every sample, and are soft: one slack per limit and joint, penalized, so that a limit no
+α can meet (the joint speed at the catch, DESIGN §1) yields the best α under the others and
+an honest report of what remains violated. Gradients are exact: the desired motion is
+affine in α*, and eq. 12's torque is differentiated by CasADi
+(:class:`catchmap.learning.dynamics.BatchDynamics`).
 """
 
 from __future__ import annotations
@@ -14,9 +16,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from catchmap.arm.robot import Q_READY, Robot
+from catchmap.learning.dynamics import BatchDynamics
 from catchmap.mapping.mapping import Mapping
 from catchmap.mapping.spec import MappingSpec, basis
 from catchmap.mapping.start import start_correction
@@ -116,120 +118,127 @@ def _stack_problem(throws: list[ThrowData], stride: int):
     return {key: np.concatenate(value) for key, value in parts.items()}
 
 
-def _smooth_max(x: np.ndarray, beta: float) -> tuple[np.ndarray, np.ndarray]:
-    """Log-sum-exp over the samples (axis 0), per column: an upper bound of the maximum (by
-    at most log(n)/β, in practice by the log of the number of samples near it over β),
-    smooth, and its weights (the softmax) for the gradient."""
-    z = beta * x
-    top = z.max(axis=0)
-    e = np.exp(z - top)
-    total = e.sum(axis=0)
-    return (top + np.log(total)) / beta, e / total
+KINDS = ("tau", "qd", "q")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The problem at one α*: every limit at every sample, the cost, their derivatives.
+
+    Attributes:
+        values: each limit's quantity as a fraction of it, shape (N, 3, m): τ/τ_max,
+            q̇/ω_max and (q − mid)/half-range, in the order of :data:`KINDS`.
+        dtau: ∂(τ/τ_max)/∂a, shape (N, m, K m) (the other kinds are affine in a: see
+            :meth:`LearnProblem.jacobian_rows`).
+        cost: E scaled to 1 at α* = 0. grad: ∂cost/∂a, shape (K m,).
+        gauss_newton: the Gauss-Newton Hessian of the cost, 2 Σ w ∂vᵀ∂v over the torque and
+            speed terms, shape (K m, K m) (exact for the speed terms, which are affine).
+        slack: the smallest slack that makes every sample feasible, per limit and joint,
+            shape (3, m): max(0, max_s |value| − margin).
+        merit: the objective, cost + slack_penalty · Σ slack.
+    """
+
+    values: np.ndarray
+    dtau: np.ndarray
+    cost: float
+    grad: np.ndarray
+    gauss_newton: np.ndarray
+    slack: np.ndarray
+    merit: float
 
 
 class LearnProblem:
-    """Eq. 11 over x = (vec α* column-major, σ): the cost Σ τᵀK_ττ + ωᵀK_ωω with
-    K_τ = diag(1/τ_max²), K_ω = diag(1/ω_max²), plus an exact ℓ1 penalty on one slack σ ≥ 0
-    of the limits; scaled so that the cost is 1 at α* = 0 (the penalty means the same for
-    any arm).
+    """Eq. 11 over a = vec α* (column-major) and one slack σ ≥ 0 per limit and joint:
 
-    Each limit of each joint is enforced on a log-sum-exp of its samples over all throws, an
-    upper bound of their maximum: 24 smooth constraints ``g(x) >= 0`` stand for the
-    hundreds of thousands of samplewise ones. Built by :func:`build_problem`; inspect it,
-    or solve it with :func:`catchmap.learning.solve.solve`.
+    minimize  E(a)/E(0) + ρ Σ σ   subject to  |v_s(a)| ≤ margin + σ  at every sample s,
+
+    with E = Σ w (τᵀK_ττ + ωᵀK_ωω), K_τ = diag(1/τ_max²), K_ω = diag(1/ω_max²), and v the
+    torque, speed and joint position as fractions of their limits. The slack is an exact
+    ℓ1 penalty: where the limits can be met it is 0 at the optimum (for ρ above the
+    multipliers), where they cannot it measures what remains. Built by
+    :func:`build_problem`; inspect it, or solve it with
+    :func:`catchmap.learning.solve.solve`.
 
     Attributes:
-        n_alpha: number of coefficients K·m. x0: the start (α* = 0, σ = 1).
+        n_alpha: number of coefficients K·m. x0: the start, α* = 0.
         margin: the fraction of each limit the training throws may use.
-        beta: sharpness of the smooth maximum [1/limit]. slack_penalty: weight of σ.
+        slack_penalty: ρ, the weight of each slack against the scaled cost.
+        n_samples: N, the samples over all training throws.
     """
 
-    def __init__(self, robot: Robot, spec: MappingSpec, samples: dict, margin, beta, penalty):
+    def __init__(self, robot: Robot, spec: MappingSpec, samples: dict, margin, penalty):
         self.robot, self.K, self.m = robot, spec.n_basis, spec.m
-        self.samples, self.margin, self.beta, self.slack_penalty = samples, margin, beta, penalty
+        self.samples, self.margin, self.slack_penalty = samples, margin, penalty
         self.n_alpha = self.K * self.m
-        self._data = robot.model.createData()
-        self._cache: dict = {}
-        self._dq_da, self._dqd_da, self._dqdd_da = (
-            self._kron_rows(samples[k]) for k in ("Pq", "Pqd", "Pqdd")
-        )
+        self.n_samples = len(samples["w"])
+        self.x0 = np.zeros(self.n_alpha)
+        self._dynamics = BatchDynamics(robot)
         mid, half = 0.5 * (robot.q_max + robot.q_min), 0.5 * (robot.q_max - robot.q_min)
-        self._mid, self._half = mid, half
-        self.x0 = np.r_[np.zeros(self.n_alpha), 1.0]
-        self.bounds = [(None, None)] * self.n_alpha + [(0.0, None)]
-        self._cost_scale = 1.0
-        self._cost_scale = 1.0 / self.cost(self.x0)[0]
+        self._scale = np.stack([robot.tau_max, robot.qd_max, half])  # (3, m)
+        self._offset = np.stack([np.zeros(self.m), np.zeros(self.m), mid])
+        self._P = np.stack([samples["Pq"], samples["Pqd"], samples["Pqdd"]], axis=1)  # (N,3,K)
+        self._last: tuple[bytes, Evaluation] | None = None
+        self._cost_scale, self._speed_hessian = 1.0, 0.0
+        self._cost_scale = 1.0 / self.evaluate(self.x0).cost
+        self._last = None
+        # The speed terms of the Gauss-Newton Hessian are constant: one block per joint.
+        Pw = self._P[:, 1] * np.sqrt(2.0 * self._cost_scale * samples["w"])[:, None]
+        block = np.einsum("sk,sl->kl", Pw, Pw)
+        self._speed_hessian = np.kron(np.diag(1.0 / robot.qd_max**2), block)
 
-    def alpha(self, x: np.ndarray) -> np.ndarray:
-        """α* of a point x, shape (K, m)."""
-        return x[: self.n_alpha].reshape(self.m, self.K).T
+    def alpha(self, a: np.ndarray) -> np.ndarray:
+        """α* of a point a, shape (K, m)."""
+        return a[: self.n_alpha].reshape(self.m, self.K).T
 
-    def _kron_rows(self, P):
-        """∂x_j/∂a for x = off + P A, a = vec(A) (column-major): shape (N, m, m K)."""
-        out = np.zeros((P.shape[0], self.m, self.n_alpha))
+    def desired(self, a: np.ndarray):
+        """q_d, q̇_d, q̈_d at every sample for a, shape (N, m) each."""
+        A, s = self.alpha(a), self.samples
+        return tuple(s[k] + s["P" + k] @ A for k in ("q", "qd", "qdd"))
+
+    def jacobian_rows(self, ev: Evaluation, s, kind, joint) -> np.ndarray:
+        """∂value/∂a of the constraints (sample s, kind, joint), shape (len(s), K m)."""
+        rows = ev.dtau[s, joint].copy()
+        affine = kind > 0
+        rows[affine] = 0.0
         for j in range(self.m):
-            out[:, j, j * self.K : (j + 1) * self.K] = P
+            on = affine & (joint == j)
+            rows[on, j * self.K : (j + 1) * self.K] = (
+                self._P[s[on], 2 - kind[on]] / self._scale[kind[on], j][:, None]
+            )
+        return rows
+
+    def linearize(self, ev: Evaluation, d: np.ndarray) -> np.ndarray:
+        """values + ∂values/∂a · d at every sample, shape (N, 3, m)."""
+        D = self.alpha(d)
+        out = ev.values.copy()
+        out[:, 0] += ev.dtau @ d
+        out[:, 1] += self.samples["Pqd"] @ D / self._scale[1]
+        out[:, 2] += self.samples["Pq"] @ D / self._scale[2]
         return out
 
-    def dynamics(self, x: np.ndarray):
-        """q_d, q̇_d, τ_d at every sample, shape (N, m), and ∂τ_d/∂a, shape (N, m, K m)."""
-        key = x.tobytes()
-        if key in self._cache:
-            return self._cache[key]
-        A, prob = self.alpha(x), self.samples
-        q, qd, qdd = (prob[k] + prob["P" + k] @ A for k in ("q", "qd", "qdd"))
-        model, data = self.robot.model, self._data
-        tau = np.empty_like(q)
-        dtau_da = np.empty((len(q), self.m, self.n_alpha))
-        for k in range(len(q)):
-            dq, dv, M = pin.computeRNEADerivatives(model, data, q[k], qd[k], qdd[k])
-            tau[k] = data.tau
-            M = np.triu(M) + np.triu(M, 1).T
-            dtau_da[k] = dq @ self._dq_da[k] + dv @ self._dqd_da[k] + M @ self._dqdd_da[k]
-        self._cache.clear()
-        self._cache[key] = (q, qd, tau, dtau_da)
-        return self._cache[key]
-
-    def cost(self, x: np.ndarray) -> tuple[float, np.ndarray]:
-        """E (unscaled) and its gradient in a."""
-        robot = self.robot
-        _, qd, tau, dtau_da = self.dynamics(x)
-        w = self.samples["w"][:, None]
-        tn, vn = tau / robot.tau_max, qd / robot.qd_max
-        grad = np.einsum("sj,sja->a", 2 * w * tn / robot.tau_max, dtau_da)
-        grad += np.einsum("sj,sja->a", 2 * w * vn / robot.qd_max, self._dqd_da)
-        return float(np.sum(w * (tn**2 + vn**2))), grad
-
-    def objective(self, x: np.ndarray) -> tuple[float, np.ndarray]:
-        """The scaled cost plus the slack's penalty, and its gradient in x."""
-        f, grad_a = self.cost(x)
-        grad = np.full_like(x, self.slack_penalty)
-        grad[: self.n_alpha] = self._cost_scale * grad_a
-        penalty = self.slack_penalty * float(np.sum(x[self.n_alpha :]))
-        return self._cost_scale * f + penalty, grad
-
-    def constraints(self, x: np.ndarray, want_jac: bool = False):
-        """g(x) = margin + σ − smooth max of each normalized limit >= 0, shape (6 m,), and its
-        Jacobian (6 m, K m + 1) when ``want_jac``."""
-        robot = self.robot
-        q, qd, tau, dtau_da = self.dynamics(x)
-        values = {
-            "tau": (tau / robot.tau_max, robot.tau_max, dtau_da),
-            "qd": (qd / robot.qd_max, robot.qd_max, self._dqd_da),
-            "q": ((q - self._mid) / self._half, self._half, self._dq_da),
-        }
-        sigma = x[self.n_alpha]
-        g, jac = [], []
-        for value, scale, d_da in values.values():
-            for sign in (1.0, -1.0):
-                lse, soft = _smooth_max(sign * value, self.beta)
-                g.append(self.margin + sigma - lse)  # >= 0, one per joint
-                if want_jac:
-                    # ∂lse_j/∂a = Σ_s softmax_sj · sign ∂x_sj/∂a / scale_j.
-                    block = np.ones((self.m, self.n_alpha + 1))
-                    block[:, : self.n_alpha] = -np.einsum("sj,sja->ja", sign * soft / scale, d_da)
-                    jac.append(block)
-        return np.concatenate(g), (np.vstack(jac) if want_jac else None)
+    def evaluate(self, a: np.ndarray) -> Evaluation:
+        """The problem at a (the last evaluation is kept)."""
+        key = a.tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        q, qd, qdd = self.desired(a)
+        tau, jac = self._dynamics(q, qd, qdd)  # jac (N, torque, wrt, joint)
+        tau_max = self.robot.tau_max
+        dtau = np.matmul(jac.transpose(0, 1, 3, 2), self._P[:, None])  # (N, i, j, K)
+        dtau = dtau.reshape(self.n_samples, self.m, self.n_alpha) / tau_max[:, None]
+        values = (np.stack([tau, qd, q], axis=1) - self._offset) / self._scale
+        weight = self._cost_scale * self.samples["w"][:, None]
+        cost = float(np.sum(weight * (values[:, 0] ** 2 + values[:, 1] ** 2)))
+        grad = 2.0 * np.einsum("si,sia->a", weight * values[:, 0], dtau)
+        speed = weight * values[:, 1] / self._scale[1]
+        grad += 2.0 * np.einsum("sj,sk->jk", speed, self._P[:, 1]).ravel()
+        rows = (np.sqrt(2.0 * weight)[..., None] * dtau).reshape(-1, self.n_alpha)
+        hessian = np.einsum("ra,rb->ab", rows, rows) + self._speed_hessian
+        slack = np.maximum(np.max(np.abs(values), axis=0) - self.margin, 0.0)
+        merit = cost + self.slack_penalty * float(np.sum(slack))
+        evaluation = Evaluation(values, dtau, cost, grad, hessian, slack, merit)
+        self._last = (key, evaluation)
+        return evaluation
 
 
 def build_problem(
@@ -237,7 +246,6 @@ def build_problem(
     throws: list[ThrowData],
     stride: int = 2,
     margin: float = 0.95,
-    beta: float = 100.0,
     slack_penalty: float = 10.0,
 ) -> LearnProblem:
     """Eq. 11 over the training throws, prepared with their start corrections.
@@ -246,8 +254,7 @@ def build_problem(
         stride: use every stride-th sample of the 1 kHz traces (and the catch).
         margin: the fraction of each limit the training throws may use, leaving headroom
             for throws the mapping was not trained on.
-        beta: sharpness of the smooth maximum [1/limit]; it over-estimates by <= log(n)/β.
-        slack_penalty: weight of the slack against the cost (scaled to 1 at α* = 0).
+        slack_penalty: weight of each slack against the cost (scaled to 1 at α* = 0).
     """
     samples = _stack_problem(throws, stride)
-    return LearnProblem(mapping.robot, mapping.spec, samples, margin, beta, slack_penalty)
+    return LearnProblem(mapping.robot, mapping.spec, samples, margin, slack_penalty)
