@@ -35,9 +35,11 @@ def main() -> None:
         f"default training set: {summary['train']['n']} throws, "
         f"within limits {summary['train']['within_limits_fraction']:.0%}"
     )
+    verdict = "converged" if solver["converged"] else "NOT converged"
     print(
-        f"learning: {seconds:.1f} s in all, of which the solver {solver['seconds']:.1f} s "
-        f"({solver['iterations']} iterations, {solver['status']})"
+        f"learning: {seconds:.1f} s in all (goal <= 30 s on 2 cores), of which the solver "
+        f"{solver['seconds']:.1f} s: {verdict} in {solver['iterations']} iterations "
+        f"({solver['status']}; objective {solver['objective']:.6f})"
     )
     print(f"reference (10k RNEA derivatives): {ref:.3f} s; learning = {seconds / ref:.0f} x ref")
 

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from catchmap.__main__ import main
@@ -10,8 +11,9 @@ from catchmap.arm.robot import Robot
 from catchmap.ball.flight import flight_states
 from catchmap.ball.scenarios import generate_throws
 from catchmap.errors import MappingFileError
-from catchmap.learning.learn import LearnConfig, learn_mapping
-from catchmap.learning.problem import prepare
+from catchmap.learning.dynamics import BatchDynamics
+from catchmap.learning.learn import LearnConfig, _flights, learn_mapping
+from catchmap.learning.problem import build_problem, fit_scaling, prepare
 from catchmap.learning.report import report_throw
 from catchmap.mapping.fast import FastTrace
 from catchmap.mapping.learned import (
@@ -21,6 +23,7 @@ from catchmap.mapping.learned import (
     save_mapping,
 )
 from catchmap.mapping.mapping import Mapping
+from catchmap.mapping.spec import MappingSpec
 from catchmap.mapping.trace import trace_throw
 
 
@@ -37,10 +40,94 @@ def test_learning_brings_training_throws_within_limits(small):
     assert train["within_limits_fraction"] == 1.0
     assert train["cost_ratio"] < 1.0
     assert summary["solver"]["slack"] < 1e-6
+    assert summary["solver"]["converged"] is True
+    assert summary["solver"]["iterations"] < 60
+    assert summary["notes"] == []
     assert learned.alpha.shape == (learned.spec.n_basis, 4)
     for key in ("within_limits_fraction", "cost_ratio"):
         assert key in summary["heldout"]
     assert summary["seconds"] > 0
+
+
+@pytest.fixture(scope="module")
+def problem():
+    """Eq. 11 over five paper throws, scaled as learning scales it."""
+    robot = Robot()
+    mapping = Mapping(robot, MappingSpec())
+    throws = generate_throws(5, seed=11, robot=robot)
+    traces = [trace_throw(mapping, flight_states(t), t.name) for t in throws]
+    mapping = Mapping(robot, fit_scaling(mapping.spec, traces))
+    return build_problem(mapping, [prepare(mapping, t) for t in traces], stride=8)
+
+
+def test_batch_dynamics_is_pinocchio():
+    robot = Robot()
+    rng = np.random.default_rng(5)
+    q, qd, qdd = (rng.uniform(-2.0, 2.0, (7, 4)) for _ in range(3))
+    for dynamics in (BatchDynamics(robot), BatchDynamics(robot, use_compiler=False)):
+        tau, jac = dynamics(q, qd, qdd)
+        for k in range(7):
+            d_q, d_qd, M = pin.computeRNEADerivatives(robot.model, robot.data, q[k], qd[k], qdd[k])
+            np.testing.assert_allclose(tau[k], robot.inverse_dynamics(q[k], qd[k], qdd[k]))
+            np.testing.assert_allclose(jac[k, :, 0], d_q, atol=1e-10)
+            np.testing.assert_allclose(jac[k, :, 1], d_qd, atol=1e-10)
+            np.testing.assert_allclose(jac[k, :, 2], np.triu(M) + np.triu(M, 1).T, atol=1e-10)
+
+
+def test_problem_derivatives_match_finite_differences(problem):
+    rng = np.random.default_rng(2)
+    a = 0.3 * rng.standard_normal(problem.n_alpha)
+    d = rng.standard_normal(problem.n_alpha)
+    h = 1e-6
+    ev, plus, minus = (problem.evaluate(a + e * h * d) for e in (0.0, 1.0, -1.0))
+    fd = (plus.values - minus.values) / (2 * h)
+    np.testing.assert_allclose(problem.linearize(ev, d) - ev.values, fd, atol=1e-6)
+    n, kinds, m = ev.values.shape
+    s, k, j = (i.ravel() for i in np.indices((n, kinds, m)))
+    np.testing.assert_allclose(problem.jacobian_rows(ev, s, k, j) @ d, fd[s, k, j], atol=1e-6)
+    assert ev.grad @ d == pytest.approx((plus.cost - minus.cost) / (2 * h), rel=1e-6)
+    # The speed terms are affine in a: their Gauss-Newton Hessian is exact, so the model's
+    # curvature along d matches the cost's within what the torque terms' curvature adds.
+    curvature = (plus.cost - 2 * ev.cost + minus.cost) / h**2
+    assert d @ ev.gauss_newton @ d == pytest.approx(curvature, rel=0.1)
+
+
+def test_learned_alpha_is_a_local_minimum(small):
+    """No small move of α* lowers the objective: the solver stopped at an optimum."""
+    learned, _ = small
+    robot = Robot()
+    mapping = Mapping(robot, learned.spec)
+    throws = generate_throws(8, seed=3, robot=robot)
+    datas = [prepare(mapping, trace_throw(mapping, flight_states(t))) for t in throws]
+    problem = build_problem(mapping, datas, stride=4)
+    a = learned.alpha.T.ravel()
+    best = problem.evaluate(a).merit
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        step = 1e-3 * rng.standard_normal(problem.n_alpha)
+        assert problem.evaluate(a + step).merit >= best - 1e-9
+
+
+def test_flights_flown_together_are_flights_flown_alone():
+    throws = generate_throws(6, seed=21, robot=Robot(), scenario="gust") + generate_throws(
+        4, seed=22, robot=Robot(), scenario="deflect"
+    )
+    for throw, together in zip(throws, _flights(throws), strict=True):
+        alone = flight_states(throw)
+        for key in ("t_s", "p", "v", "a"):
+            np.testing.assert_array_equal(getattr(together, key), getattr(alone, key))
+
+
+def test_stock_arm_learns_and_says_it_cannot_catch():
+    """No α lowers the joint speed at the catch: the stock arm's result is 0% within the
+    limits, learned and reported, not an exception."""
+    learned, summary = learn_mapping(LearnConfig(profile="stock", n_train=5, seed=3, n_heldout=0))
+    train = summary["train"]
+    assert learned.profile == "stock" and train["n"] == 5 and train["excluded"] == []
+    assert train["within_limits_fraction"] == 0.0 and train["catch_feasible_fraction"] == 0.0
+    assert any("cannot be caught" in note for note in summary["notes"])
+    assert summary["solver"]["slack"] > 1.0
+    assert isinstance(summary["solver"]["converged"], bool)
 
 
 def test_learned_alpha_is_what_the_reports_say(small):
@@ -120,7 +207,9 @@ def test_learn_and_figure2_commands(tmp_path, capsys):
     for key in ("within_limits_fraction", "cost_ratio"):
         assert key in doc["heldout"]
     assert "within_limits_fraction" in doc["train"] and doc["seconds"] > 0
-    assert "catch feasible" in capsys.readouterr().out
+    assert isinstance(doc["solver"]["converged"], bool) and doc["solver"]["iterations"] > 0
+    printed = capsys.readouterr().out
+    assert "catch feasible" in printed and "converged" in printed
     assert main(["figure2", "--out", str(tmp_path / "fig"), "--mapping", str(out)]) == 0
     assert (tmp_path / "fig" / "figure2.png").stat().st_size > 10_000
     rows = (tmp_path / "fig" / "figure2.csv").read_text().splitlines()
