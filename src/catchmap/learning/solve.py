@@ -35,8 +35,9 @@ class LearnResult:
         slack: the remaining violation of the limits on the training samples, as a
         fraction of a limit beyond ``margin`` (0 when every limit is met), the largest over
         limits and joints. kkt_residual: the largest entry of the Lagrangian's gradient at
-        the last step [scaled cost / unit of a]. objective: the scaled cost plus the slack
-        penalty at α* (1 + penalty at α* = 0 for a feasible α* = 0).
+        the last iterate, with the last QP's multipliers [scaled cost per unit of x].
+        objective: the scaled cost plus the slack penalty at α* (1 at α* = 0 when α* = 0
+        meets every limit).
     """
 
     alpha: np.ndarray
@@ -57,7 +58,7 @@ class LearnResult:
 class _Step:
     d: np.ndarray  # step in a, shape (n_alpha,)
     decrease: float  # decrease of the objective's model (linear constraints) [scaled cost]
-    kkt: float  # largest entry of the Lagrangian's gradient
+    kkt: float  # largest entry of the Lagrangian's gradient (the KKT residual)
     rows: int  # constraints the QP held
 
 
@@ -90,7 +91,11 @@ def _qp(problem: LearnProblem, ev, rows, prox: float):
     z = np.asarray(sol["x"]).ravel()
     if not solver.stats()["success"] or np.max(A @ z - upper, initial=0.0) > 1e-7:
         return None
-    return z[:n], z[n:].reshape(3, problem.m), hess[:n, :n]
+    # The QP's stationarity, H z + g + Aᵀλ = 0, makes the gradient of eq. 11's Lagrangian
+    # at the current point (with the QP's multipliers) −(H z + g − ∇f): its largest entry is
+    # the KKT residual.
+    kkt = float(np.max(np.abs(hess @ (z - np.r_[np.zeros(n), sigma]))))
+    return z[:n], z[n:].reshape(3, problem.m), kkt
 
 
 def _rows(mask: np.ndarray):
@@ -100,7 +105,8 @@ def _rows(mask: np.ndarray):
 
 def _step(problem: LearnProblem, ev, band: float, prox: float) -> _Step | None:
     """The SQP step at ev: the QP over the constraints within ``band`` of their bound, and
-    again with any constraint its linearization breaks, until none is broken."""
+    again with any constraint its linearization breaks, until none is broken (then it is
+    the step of the QP over every sample); None if a QP fails or that does not settle."""
     bound = problem.margin + ev.slack[None]
     signed = np.stack([ev.values, -ev.values], axis=-1)  # (N, 3, m, 2)
     mask = signed >= (bound - band)[..., None]
@@ -108,19 +114,16 @@ def _step(problem: LearnProblem, ev, band: float, prox: float) -> _Step | None:
         out = _qp(problem, ev, _rows(mask), prox)
         if out is None:
             return None
-        d, sigma, hess = out
+        d, sigma, kkt = out
         linear = problem.linearize(ev, d)
-        broken = (
-            np.stack([linear, -linear], axis=-1) > (problem.margin + sigma + 1e-9)[None, ..., None]
-        )
+        broken = np.stack([linear, -linear], axis=-1) > (problem.margin + sigma + 1e-9)[..., None]
         if not np.any(broken & ~mask):
             break
         mask |= broken
+    else:
+        return None
     slack_lin = np.maximum(np.max(np.abs(linear), axis=0) - problem.margin, 0.0)
     model = ev.cost + ev.grad @ d + problem.slack_penalty * float(np.sum(slack_lin))
-    # Stationarity of the QP: (H + μI) d + ∇f + Jᵀλ = 0, so the NLP's Lagrangian gradient
-    # at the current point with the QP's multipliers is (H + μI) d.
-    kkt = float(np.max(np.abs(hess @ d)))
     return _Step(d, ev.merit - model, kkt, int(np.count_nonzero(mask)))
 
 
@@ -167,6 +170,9 @@ def solve(
             status = "the step's QP failed"
             break
         kkt = step.kkt
+        if step.decrease < -tol * max(1.0, ev.merit):
+            status = "the step's QP is inconsistent (its model rises)"
+            break
         if step.decrease <= tol * max(1.0, ev.merit):
             status = f"KKT point: the step's predicted decrease is {step.decrease:.1e}"
             success = True
