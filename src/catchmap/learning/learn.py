@@ -111,7 +111,8 @@ def _solver_summary(result: LearnResult) -> dict:
         "iterations": result.iterations,
         "seconds": round(result.seconds, 3),
         "objective": result.objective,
-        "kkt_residual": result.kkt_residual,
+        # Strict JSON: a solve that stopped before its first step has no residual.
+        "kkt_residual": result.kkt_residual if np.isfinite(result.kkt_residual) else None,
         "slack": result.slack,
     }
 
