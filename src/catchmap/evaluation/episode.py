@@ -147,17 +147,17 @@ def simulate(rig: Rig, throw: Throw, log: Log | None = None, trace: list | None 
     # Each throw's image noise is its own, whatever worker or order runs it.
     rig.sensor.reset(seed=zlib.crc32(throw.name.encode()))
     monitor = Monitor(sim, rig.robot, estimate_errors=rig.vision != "ideal")
-    t_end = throw.t_s[-1] + 1.5
-    while sim.data.time < t_end:
-        t = float(sim.data.time)
+    sensor, data, t_end = rig.sensor, sim.data, throw.t_s[-1] + 1.5
+    while data.time < t_end:
+        t = float(data.time)
         q, qd = sim.arm_state()
         if trace is not None:
             trace.append((t, sim.ball_position()))
-        ball = rig.sensor(t)
+        ball = sensor(t)
         monitor.before_step(ball)
         command = controller.step(t, ball, JointState(q, qd))
         if log is not None:
-            log.append(t, q, command, sim.data.qpos)
+            log.append(t, q, command, data.qpos)
         sim.step(command.tau, command.q_fingers)
         monitor.after_step(t, command, q, qd)
         if monitor.done(t):
@@ -190,4 +190,5 @@ def _record(name, success, reason, monitor: Monitor, catch_ratio: float) -> Thro
         replay_error_m=monitor.sim.replay_error_m,
         catch_kind=monitor.catch_kind(success),
         contact_gap_s=monitor.longest_gap_s if monitor.touched_hand else float("nan"),
+        sim_steps=monitor.steps,
     )

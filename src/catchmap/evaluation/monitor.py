@@ -6,6 +6,8 @@ ball's true state) and the controller's commands, never anything the controller 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from catchmap.arm.robot import Robot
@@ -49,10 +51,10 @@ class Monitor:
     def __init__(self, sim, robot: Robot, estimate_errors: bool) -> None:
         self.sim, self.robot, self.estimate_errors = sim, robot, estimate_errors
         nan = float("nan")
-        self.peak_tau = np.zeros(robot.nq)
-        self.peak_qd = np.zeros(robot.nq)
-        self.margin = np.inf
-        self.tracking, self.cost_terms = 0.0, []
+        # Per step: the commanded torque, the joints the controller saw; per tracking step:
+        # its index and q_des. Peaks, margin, tracking and cost come from them at the end.
+        self._tau, self._q, self._qd = [], [], []
+        self._track_steps, self._track_q_des = [], []
         self.touched_hand = self.touched_other_first = False
         self.pos_err = self.rel_speed = self.contact_speed = nan
         self.est_pos_err = self.est_vel_err = nan
@@ -71,7 +73,7 @@ class Monitor:
     def before_step(self, ball: BallState) -> None:
         """The hand-ball state before this step, and the estimate's error of this cycle."""
         sim = self.sim
-        if np.isnan(self.pos_err):
+        if math.isnan(self.pos_err):
             catch = sim.index.catch_body
             self._rel_prev, self._rel_now = (
                 self._rel_now,
@@ -89,21 +91,67 @@ class Monitor:
     def after_step(self, t: float, command: Command, q: np.ndarray, qd: np.ndarray) -> None:
         """What this cycle's command and the step it drove changed (q, qd: the joints the
         controller saw)."""
-        robot, tau = self.robot, command.tau
-        self.peak_tau = np.maximum(self.peak_tau, np.abs(tau) / robot.tau_max)
-        self.peak_qd = np.maximum(self.peak_qd, np.abs(qd) / robot.qd_max)
-        self.margin = min(
-            self.margin, float(np.min(q - robot.q_min)), float(np.min(robot.q_max - q))
-        )
-        if np.any(np.abs(qd) >= REST_SPEED_RAD_S):
+        self._tau.append(np.array(command.tau, dtype=float))
+        self._q.append(np.array(q, dtype=float))
+        self._qd.append(np.array(qd, dtype=float))
+        if any(abs(x) >= REST_SPEED_RAD_S for x in self._qd[-1].tolist()):
             self._t_moving = t
         self._events(t, command)
         if command.phase == "track":
-            self.tracking = max(self.tracking, float(np.max(np.abs(command.q_des - q))))
-            self.cost_terms.append(np.sum((tau / robot.tau_max) ** 2 + (qd / robot.qd_max) ** 2))
-        if command.catch_fraction is not None and np.isnan(self.pos_err):
+            self._track_steps.append(len(self._tau) - 1)
+            self._track_q_des.append(np.array(command.q_des, dtype=float))
+        if command.catch_fraction is not None and math.isnan(self.pos_err):
             self._at_catch(command.catch_fraction)
         self._contacts()
+
+    @property
+    def steps(self) -> int:
+        """The time steps measured so far."""
+        return len(self._tau)
+
+    @property
+    def peak_tau(self) -> np.ndarray:
+        """Peak |τ|/τ_max per joint over the run (commanded) [-], shape (m,)."""
+        return self._peak(self._tau, self.robot.tau_max)
+
+    @property
+    def peak_qd(self) -> np.ndarray:
+        """Peak |q̇|/ω_max per joint over the run (measured) [-], shape (m,)."""
+        return self._peak(self._qd, self.robot.qd_max)
+
+    def _peak(self, rows: list, limit: np.ndarray) -> np.ndarray:
+        peak = np.zeros(self.robot.nq)
+        return np.maximum(peak, np.max(np.abs(rows) / limit, axis=0)) if rows else peak
+
+    @property
+    def margin(self) -> float:
+        """The smallest distance to a joint limit over the run [rad] (inf: no step)."""
+        margin = np.inf
+        if self._q:
+            q, robot = np.array(self._q), self.robot
+            below, above = np.min(q - robot.q_min, axis=1), np.min(robot.q_max - q, axis=1)
+            for low, high in zip(below.tolist(), above.tolist(), strict=True):
+                margin = min(margin, low, high)
+        return margin
+
+    @property
+    def tracking(self) -> float:
+        """The largest |q_d − q| over the tracking steps [rad] (0: none)."""
+        tracking = 0.0
+        if self._track_steps:
+            q = np.array(self._q)[self._track_steps]
+            for error in np.max(np.abs(np.array(self._track_q_des) - q), axis=1).tolist():
+                tracking = max(tracking, error)
+        return tracking
+
+    @property
+    def cost_terms(self) -> list:
+        """Per tracking step, Σ (τ/τ_max)² + (q̇/ω_max)² (eq. 11's integrand) [-]."""
+        if not self._track_steps:
+            return []
+        robot, k = self.robot, self._track_steps
+        tau, qd = np.array(self._tau)[k], np.array(self._qd)[k]
+        return list(np.sum((tau / robot.tau_max) ** 2 + (qd / robot.qd_max) ** 2, axis=1))
 
     def _events(self, t: float, command: Command) -> None:
         if self.t0_s is None and command.started:
@@ -129,7 +177,7 @@ class Monitor:
         sim, index = self.sim, self.sim.index
         t = float(sim.data.time)
         on_hand = False
-        for other in sim.ball_contacts():
+        for other in sim.step_contacts:
             if int(sim.model.geom_bodyid[other]) in index.hand_bodies:
                 if not self.touched_hand:
                     self.contact_speed = float(
@@ -157,8 +205,9 @@ class Monitor:
         controller's hold began, or the ball on the floor."""
         if self.t_rest_s is not None and t - self._t_moving >= HOLD_AFTER_REST_S:
             return True
-        ball_p, ball_v = self.sim.ball_position(), self.sim.ball_velocity()
-        return bool(ball_p[2] < self.sim.ball.radius + 0.005 and ball_v[2] > -0.1)
+        sim = self.sim
+        z, vz = sim.data.qpos[sim.index.ball_qpos + 2], sim.data.qvel[sim.index.ball_dof + 2]
+        return bool(z < sim.ball.radius + 0.005 and vz > -0.1)
 
     def rested(self) -> bool:
         """The arm at measured rest (every |q̇| < REST_SPEED) for the last HOLD_AFTER_REST_S."""

@@ -37,6 +37,7 @@ class ThrowRecord:
         replay_error_m: for a replayed (recorded) throw, the largest distance of the
             simulated ball from the given flight before the first contact [m]; None for
             generated throws.
+        sim_steps: the simulated time steps of the closed loop (0: not simulated).
     """
 
     name: str
@@ -59,6 +60,7 @@ class ThrowRecord:
     replay_error_m: float | None = None
     catch_kind: str = ""
     contact_gap_s: float = float("nan")
+    sim_steps: int = 0
 
     @classmethod
     def unreachable(cls, name: str, m: int) -> ThrowRecord:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -43,7 +45,8 @@ class Simulation:
     Attributes (per throw): ``ball`` (the real ball), ``first_contact_s`` (when the ball
     first touched anything [s], None before), ``replay_error_m`` (the largest distance of
     the simulated ball from a replayed flight before the first contact [m]; None for
-    generated throws).
+    generated throws), ``step_contacts`` (:meth:`ball_contacts` as the last step left them,
+    scanned once for whoever measures the step).
     """
 
     def __init__(self, profile: str = "highspeed", ball: BallParams = DEFAULT_BALL) -> None:
@@ -54,6 +57,10 @@ class Simulation:
         self.dt_s = self.model.opt.timestep
         self.qd_max = np.array(get_profile(profile).qd_max)
         self.tau_max = np.array(get_profile(profile).tau_max)
+        # The torque envelope's slope: full torque up to 95% of the limit, none at it.
+        self._servo_gain = self.tau_max / (SERVO_SPEED_BAND * self.qd_max)
+        self.step_contacts: list[int] = []
+        self._jacp = np.zeros((3, self.model.nv))
         self._throw = None
         self._replay = None
         self.first_contact_s = None
@@ -69,6 +76,7 @@ class Simulation:
         self.data.ctrl[self.index.finger_act] = HAND_OPEN
         self._throw, self._replay, self._turned = throw, None, False
         self.first_contact_s, self.replay_error_m = None, None
+        self.step_contacts = []
         if throw is not None:
             if throw.generated:
                 p0, v0, t0 = throw.p_world[0], throw.v_release, float(throw.t_s[0])
@@ -104,11 +112,11 @@ class Simulation:
         """Advance one time step with arm torques [N m] (clipped by the actuators' ranges and
         cut where a joint is at its speed limit) and finger targets [rad]."""
         qd = self.data.qvel[self.index.arm_dof]
-        # The torque envelope at this speed: full torque up to 95% of the limit, none at it.
-        gain = self.tau_max / (SERVO_SPEED_BAND * self.qd_max)
-        upper = np.clip(gain * (self.qd_max - qd), -self.tau_max, self.tau_max)
-        lower = np.clip(gain * (-self.qd_max - qd), -self.tau_max, self.tau_max)
-        self.data.ctrl[self.index.arm_act] = np.clip(tau_arm, lower, upper)
+        tau_max, gain = self.tau_max, self._servo_gain
+        # clip(x, lo, hi) is min(max(x, lo), hi); the ufuncs spare np.clip's dispatch.
+        upper = np.minimum(np.maximum(gain * (self.qd_max - qd), -tau_max), tau_max)
+        lower = np.minimum(np.maximum(gain * (-self.qd_max - qd), -tau_max), tau_max)
+        self.data.ctrl[self.index.arm_act] = np.minimum(np.maximum(tau_arm, lower), upper)
         if q_fingers is not None:
             self.data.ctrl[self.index.finger_act] = q_fingers
         t = float(self.data.time)
@@ -117,7 +125,8 @@ class Simulation:
             force = self._flight_force(t)
         self.data.xfrc_applied[self.index.ball_body, :3] = force
         mujoco.mj_step(self.model, self.data)
-        if self.in_flight and self.ball_contacts():
+        self.step_contacts = self.ball_contacts()
+        if self.in_flight and self.step_contacts:
             self.first_contact_s = t
 
     def _replayed_force(self, t: float) -> np.ndarray | None:
@@ -144,10 +153,11 @@ class Simulation:
                 self._turned = True
         v = self.ball_velocity()
         ball = self.ball
-        force = -ball.mass * ball.drag_per_speed2 * np.linalg.norm(v) * v
+        # |v| as np.linalg.norm computes it (sqrt of the dot product), without its dispatch.
+        force = -ball.mass * ball.drag_per_speed2 * math.sqrt(v.dot(v)) * v
         if ball.lift_coefficient > 0:
-            spin = self.data.qvel[dof + 3 : dof + 6]
-            force += ball.mass * ball.magnus_per_spin * np.cross(spin, v)
+            w = self.data.qvel[dof + 3 : dof + 6]
+            force += ball.mass * ball.magnus_per_spin * _cross(w, v)
         if throw is not None and throw.gust is not None and throw.gust.active(t):
             force += ball.mass * np.asarray(throw.gust.accel)
         return force
@@ -168,8 +178,11 @@ class Simulation:
 
     def ball_contacts(self) -> list[int]:
         """The geoms the ball touches now (hand, arm, pedestal or floor), by id."""
+        ncon = self.data.ncon
+        if ncon == 0:
+            return []
         ball_geom = self.index.ball_geom
-        pairs = self.data.contact.geom[: self.data.ncon]
+        pairs = self.data.contact.geom[:ncon]
         first = pairs[:, 0] == ball_geom
         other = np.where(first, pairs[:, 1], pairs[:, 0])[first | (pairs[:, 1] == ball_geom)]
         return [int(g) for g in other]
@@ -180,7 +193,7 @@ class Simulation:
 
     def body_velocity(self, body: int) -> np.ndarray:
         """World velocity of a body's origin [m/s], from MuJoCo's point Jacobian."""
-        jacp = np.zeros((3, self.model.nv))
+        jacp = self._jacp  # mj_jac clears it first
         mujoco.mj_jac(self.model, self.data, jacp, None, self.data.xpos[body], body)
         return jacp @ self.data.qvel
 
@@ -191,6 +204,13 @@ class Simulation:
             for name, value in mujoco.mjtWarning.__members__.items()
             if name != "mjNWARNING" and self.data.warning[int(value)].number > 0
         }
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of two 3-vectors, term for term as np.cross forms it (a1 b2 − a2 b1, ...)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 class _ReplayGrid:
