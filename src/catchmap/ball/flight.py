@@ -3,6 +3,7 @@ a throw's ball state on a regular grid."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +22,8 @@ def acceleration(
     k_M ω × v with the ball's (constant) spin ω; plus ``extra`` (e.g. a gust) [m/s²].
     """
     v = np.asarray(v_world, dtype=float)
+    if v.shape == (3,) and (extra is None or np.shape(extra) == (3,)):
+        return np.array(_Accel(ball, extra)(*v.tolist()))
     speed = np.linalg.norm(v, axis=-1, keepdims=True)
     a = -ball.drag_per_speed2 * speed * v
     a[..., 2] -= ball.gravity
@@ -59,6 +62,9 @@ def integrate_flight(
     v = np.array(v0_world, dtype=float)
     n = round(duration_s / dt_s)
     h = dt_s / substeps
+    if p.shape == v.shape == (3,) and (extra_accel is None or np.shape(extra_accel) == (3,)):
+        ps, vs = _rk4_one(p.tolist(), v.tolist(), n, substeps, h, _Accel(ball, extra_accel))
+        return np.arange(n + 1) * dt_s, ps, vs
     ps = np.empty((n + 1, *p.shape))
     vs = np.empty((n + 1, *v.shape))
     ps[0], vs[0] = p, v
@@ -75,6 +81,52 @@ def integrate_flight(
             v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         ps[k], vs[k] = p, v
     return np.arange(n + 1) * dt_s, ps, vs
+
+
+class _Accel:
+    """:func:`acceleration` of one ball, on the three components of one velocity as floats:
+    the same operations in the same order as the array form (|v| summed x², y², z² in
+    turn, as NumPy reduces three terms; ω × v term for term as ``np.cross``), bit for bit,
+    without an array per operation."""
+
+    def __init__(self, ball: BallParams, extra) -> None:
+        self.k, self.g = -ball.drag_per_speed2, ball.gravity
+        self.magnus = ball.magnus_per_spin if ball.lift_coefficient > 0 else None
+        self.w = [float(x) for x in np.asarray(ball.spin, dtype=float)]
+        self.extra = None if extra is None else [float(x) for x in np.asarray(extra)]
+
+    def __call__(self, x: float, y: float, z: float) -> list[float]:
+        c = self.k * math.sqrt(x * x + y * y + z * z)
+        a = [c * x, c * y, c * z - self.g]
+        if self.magnus is not None:
+            (w0, w1, w2), m = self.w, self.magnus
+            a = [
+                a[0] + m * (w1 * z - w2 * y),
+                a[1] + m * (w2 * x - w0 * z),
+                a[2] + m * (w0 * y - w1 * x),
+            ]
+        if self.extra is not None:
+            a = [a[0] + self.extra[0], a[1] + self.extra[1], a[2] + self.extra[2]]
+        return a
+
+
+def _rk4_one(p: list, v: list, n: int, substeps: int, h: float, accel: _Accel):
+    """:func:`integrate_flight` of one ball on floats, operation for operation the same."""
+    ps, vs = [p], [v]
+    hh, h6 = 0.5 * h, h / 6.0
+    for _ in range(n):
+        for _ in range(substeps):
+            a1 = accel(*v)
+            v2 = [v[i] + hh * a1[i] for i in range(3)]
+            a2 = accel(*v2)
+            v3 = [v[i] + hh * a2[i] for i in range(3)]
+            a3 = accel(*v3)
+            v4 = [v[i] + h * a3[i] for i in range(3)]
+            a4 = accel(*v4)
+            p = [p[i] + h6 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]) for i in range(3)]
+            v = [v[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]) for i in range(3)]
+        ps.append(p), vs.append(v)
+    return np.array(ps), np.array(vs)
 
 
 def _hermite(p0, v0, p1, v1, h, u):

@@ -50,6 +50,26 @@ def trace_throw(mapping: Mapping, states: FlightStates, name: str = "", fast=Non
     Raises:
         UnreachableThrow: the ball never reaches the catching surface.
     """
+    q_map, qd_map, qdd_map = _solve_along(mapping, states, name, fast, rates=True)
+    n = len(q_map)
+    t_catch, r_catch, v_catch, qd_catch, monotonic = _crossing(mapping, states, q_map)
+    return Trace(
+        name,
+        states.t_s[:n].copy(),
+        q_map,
+        qd_map,
+        qdd_map,
+        t_catch,
+        r_catch,
+        v_catch,
+        qd_catch,
+        monotonic,
+    )
+
+
+def _solve_along(mapping: Mapping, states: FlightStates, name: str, fast, rates: bool):
+    """q_c (and with ``rates`` q̇_c, q̈_c) at each sample up to the first with s >= 0,
+    shape (n, 3) each."""
     ie = mapping.spec.elbow_slot
     q_warm = None
     qs, qds, qdds = [], [], []
@@ -62,10 +82,13 @@ def trace_throw(mapping: Mapping, states: FlightStates, name: str = "", fast=Non
             q, qd, qdd = fast.q.copy(), fast.qd.copy(), fast.qdd.copy()
         else:
             q, _ = mapping.solve(states.p[k], q_warm)
-            J = mapping.kin.jacobian(q)
-            qd = np.linalg.solve(J, states.v[k])
-            qdd = np.linalg.solve(J, states.a[k] - mapping.kin.jdot_qdot(q, qd))
-        qs.append(q), qds.append(qd), qdds.append(qdd)
+            if rates:
+                J = mapping.kin.jacobian(q)
+                qd = np.linalg.solve(J, states.v[k])
+                qdd = np.linalg.solve(J, states.a[k] - mapping.kin.jdot_qdot(q, qd))
+        qs.append(q)
+        if rates:
+            qds.append(qd), qdds.append(qdd)
         q_warm = q
         if q[ie] >= mapping.spec.q_alpha:
             break
@@ -75,9 +98,15 @@ def trace_throw(mapping: Mapping, states: FlightStates, name: str = "", fast=Non
         )
     if len(qs) < 2:
         raise UnreachableThrow(f"throw {name!r} starts on or inside the catching surface")
-    q_map, qd_map, qdd_map = np.array(qs), np.array(qds), np.array(qdds)
+    return np.array(qs), np.array(qds), np.array(qdds)
+
+
+def _crossing(mapping: Mapping, states: FlightStates, q_map: np.ndarray):
+    """Where s crosses 0 between the last two samples of ``q_map``: (t_catch [s], r_catch
+    [m], v_catch [m/s], the joint speed the catch requires [rad/s] over all m joints,
+    whether s rose monotonically)."""
     n = len(q_map)
-    s = q_map[:, ie] - mapping.spec.q_alpha
+    s = q_map[:, mapping.spec.elbow_slot] - mapping.spec.q_alpha
     u = -s[-2] / (s[-1] - s[-2])
     t_catch = float(states.t_s[n - 2] + u * (states.t_s[n - 1] - states.t_s[n - 2]))
     r_catch = states.p[n - 2] + u * (states.p[n - 1] - states.p[n - 2])
@@ -86,18 +115,7 @@ def trace_throw(mapping: Mapping, states: FlightStates, name: str = "", fast=Non
     qd_catch = mapping.full(
         np.linalg.solve(mapping.kin.jacobian(q_c_catch), v_catch), nominal=False
     )
-    return Trace(
-        name,
-        states.t_s[:n].copy(),
-        q_map,
-        qd_map,
-        qdd_map,
-        t_catch,
-        r_catch,
-        v_catch,
-        qd_catch,
-        bool(np.all(np.diff(s) > 0)),
-    )
+    return t_catch, r_catch, v_catch, qd_catch, bool(np.all(np.diff(s) > 0))
 
 
 @dataclass(frozen=True)
@@ -129,9 +147,11 @@ class Feasibility:
 
 
 def catch_feasibility(mapping: Mapping, states: FlightStates, name: str = "") -> Feasibility:
-    """The joint velocity a throw's catch requires, against the arm's velocity limits."""
-    trace = trace_throw(mapping, states, name)
-    ratio = np.abs(trace.qd_catch) / mapping.robot.qd_max
-    return Feasibility(
-        trace.qd_catch, ratio, bool(np.all(ratio <= 1.0)), trace.t_catch_s, trace.r_catch
-    )
+    """The joint velocity a throw's catch requires, against the arm's velocity limits.
+
+    Only q_c is solved along the flight (the same solves as :func:`trace_throw`, whose
+    rates the crossing does not need)."""
+    q_map, _, _ = _solve_along(mapping, states, name, None, rates=False)
+    t_catch, r_catch, _, qd_catch, _ = _crossing(mapping, states, q_map)
+    ratio = np.abs(qd_catch) / mapping.robot.qd_max
+    return Feasibility(qd_catch, ratio, bool(np.all(ratio <= 1.0)), t_catch, r_catch)

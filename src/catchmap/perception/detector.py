@@ -23,24 +23,30 @@ MIN_FILL = 0.3
 
 
 def find_blobs(image: np.ndarray, threshold: float, origin=(0, 0)) -> list[Blob]:
-    """Connected components of the pixels above threshold, with their image moments."""
+    """Connected components of the pixels above threshold, with their image moments.
+
+    Only the bounding box of those pixels is labelled: its components are the image's, in
+    the same raster order, and each moment sums the same pixels in the same order
+    (``np.bincount``, as ``scipy.ndimage.sum`` does)."""
     from scipy import ndimage
 
     mask = image > threshold
     if not mask.any():
         return []
-    labels, n = ndimage.label(mask)
-    weights = np.where(mask, image, 0.0)
-    rows, cols = np.indices(image.shape)
-    index = np.arange(1, n + 1)
-    m00 = ndimage.sum(weights, labels, index)
-    mu = ndimage.sum(weights * (cols + 0.5), labels, index) / m00 + origin[0]
-    mv = ndimage.sum(weights * (rows + 0.5), labels, index) / m00 + origin[1]
-    area = ndimage.sum(mask, labels, index)
-    boxes = ndimage.find_objects(labels)
+    r = np.flatnonzero(mask.any(axis=1))
+    c = np.flatnonzero(mask.any(axis=0))
+    r0, r1, c0, c1 = int(r[0]), int(r[-1]) + 1, int(c[0]), int(c[-1]) + 1
+    mask = mask[r0:r1, c0:c1]
+    labels, _ = ndimage.label(mask)
+    flat = labels.ravel()
+    weights = np.where(mask, image[r0:r1, c0:c1], 0.0)
+    rows, cols = np.indices(mask.shape)
+    m00 = np.bincount(flat, weights.ravel())[1:]
+    mu = np.bincount(flat, (weights * (cols + c0 + 0.5)).ravel())[1:] / m00 + origin[0]
+    mv = np.bincount(flat, (weights * (rows + r0 + 0.5)).ravel())[1:] / m00 + origin[1]
+    area = np.bincount(flat)[1:]
     blobs = []
-    for k in range(n):
-        box = boxes[k]
+    for k, box in enumerate(ndimage.find_objects(labels)):
         box_area = (box[0].stop - box[0].start) * (box[1].stop - box[1].start)
         blobs.append(Blob(np.array([mu[k], mv[k]]), int(area[k]), float(area[k] / box_area)))
     return blobs

@@ -10,6 +10,8 @@ that reads out a region of interest.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from catchmap.perception.camera import PinholeCamera
@@ -41,8 +43,8 @@ class Frame:
         shape = (max(v1 - v0, 0), max(u1 - u0, 0))
         image = np.zeros(shape) if self.background is None else self.background[v0:v1, u0:u1]
         image = image.astype(float, copy=True)
-        for u, v, rho in self.discs:
-            _add_disc(image, u0, v0, u, v, rho, self.supersample, 1.0 / len(self.discs))
+        if self.discs:
+            _add_discs(image, u0, v0, self.discs, self.supersample, 1.0 / len(self.discs))
         if self.noise > 0 and image.size:
             image += self.rng.normal(0.0, self.noise, image.shape)
         return image
@@ -50,18 +52,41 @@ class Frame:
 
 def _add_disc(image, u0, v0, u, v, rho, supersample, weight) -> None:
     """Add ``weight`` times a disc's coverage (centre (u, v), radius ρ [px]) in place."""
+    _add_discs(image, u0, v0, [(u, v, rho)], supersample, weight)
+
+
+def _add_discs(image, u0, v0, discs, supersample, weight) -> None:
+    """Add ``weight`` times each disc's coverage (discs: (u, v, ρ) [px]) in place, in turn.
+
+    A disc's coverage of a pixel is the share of its s × s sub-pixel samples inside it, the
+    samples counted over the disc's bounding box (one pixel of margin) clipped to the
+    image; all discs are tested in one array, each box padded to the largest (the padding
+    lies beyond its disc: no sample there is inside)."""
     rows, cols = image.shape
-    a0, b0 = max(int(np.floor(u - rho)) - 1, u0), max(int(np.floor(v - rho)) - 1, v0)
-    a1, b1 = min(int(np.ceil(u + rho)) + 1, u0 + cols), min(int(np.ceil(v + rho)) + 1, v0 + rows)
-    if a1 <= a0 or b1 <= b0:
+    boxes = []
+    for u, v, rho in discs:
+        a0 = max(math.floor(u - rho) - 1, u0)
+        b0 = max(math.floor(v - rho) - 1, v0)
+        a1 = min(math.ceil(u + rho) + 1, u0 + cols)
+        b1 = min(math.ceil(v + rho) + 1, v0 + rows)
+        if a1 > a0 and b1 > b0:
+            boxes.append((a0, b0, a1, b1, u, v, rho))
+    if not boxes:
         return
     s = supersample
+    box = np.array(boxes)
+    width, height = int(np.max(box[:, 2] - box[:, 0])), int(np.max(box[:, 3] - box[:, 1]))
     offsets = (np.arange(s) + 0.5) / s
-    us = a0 + (np.arange(a1 - a0)[:, None] + offsets[None, :]).ravel()
-    vs = b0 + (np.arange(b1 - b0)[:, None] + offsets[None, :]).ravel()
-    inside = ((us[None, :] - u) ** 2 + (vs[:, None] - v) ** 2) <= rho**2
-    cover = inside.reshape(b1 - b0, s, a1 - a0, s).mean(axis=(1, 3))
-    image[b0 - v0 : b1 - v0, a0 - u0 : a1 - u0] += weight * cover
+    us = box[:, 0:1] + (np.arange(width)[:, None] + offsets[None, :]).ravel()[None, :]
+    vs = box[:, 1:2] + (np.arange(height)[:, None] + offsets[None, :]).ravel()[None, :]
+    du2 = (us - box[:, 4:5]) ** 2
+    dv2 = (vs - box[:, 5:6]) ** 2
+    rho2 = np.array([rho**2 for *_, rho in boxes])[:, None, None]
+    inside = (du2[:, None, :] + dv2[:, :, None]) <= rho2
+    cover = inside.reshape(len(boxes), height, s, width, s).mean(axis=(2, 4))
+    for k, (a0, b0, a1, b1, *_) in enumerate(boxes):
+        block = cover[k, : b1 - b0, : a1 - a0]
+        image[b0 - v0 : b1 - v0, a0 - u0 : a1 - u0] += weight * block
 
 
 def projected_disc(camera: PinholeCamera, p_ball: np.ndarray, radius: float):

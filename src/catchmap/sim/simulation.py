@@ -61,6 +61,7 @@ class Simulation:
         self._servo_gain = self.tau_max / (SERVO_SPEED_BAND * self.qd_max)
         self.step_contacts: list[int] = []
         self._jacp = np.zeros((3, self.model.nv))
+        self._arm_qpos, self._arm_dof = _span(self.index.arm_qpos), _span(self.index.arm_dof)
         self._throw = None
         self._replay = None
         self.first_contact_s = None
@@ -111,7 +112,7 @@ class Simulation:
     def step(self, tau_arm: np.ndarray, q_fingers: np.ndarray | None = None) -> None:
         """Advance one time step with arm torques [N m] (clipped by the actuators' ranges and
         cut where a joint is at its speed limit) and finger targets [rad]."""
-        qd = self.data.qvel[self.index.arm_dof]
+        qd = self.data.qvel[self._arm_dof]
         tau_max, gain = self.tau_max, self._servo_gain
         # clip(x, lo, hi) is min(max(x, lo), hi); the ufuncs spare np.clip's dispatch.
         upper = np.minimum(np.maximum(gain * (self.qd_max - qd), -tau_max), tau_max)
@@ -164,7 +165,7 @@ class Simulation:
 
     def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Arm joint angles [rad] and velocities [rad/s], shape (4,) each."""
-        return self.data.qpos[self.index.arm_qpos].copy(), self.data.qvel[self.index.arm_dof].copy()
+        return self.data.qpos[self._arm_qpos].copy(), self.data.qvel[self._arm_dof].copy()
 
     def ball_position(self) -> np.ndarray:
         """Ball centre in the world frame [m], shape (3,)."""
@@ -181,11 +182,9 @@ class Simulation:
         ncon = self.data.ncon
         if ncon == 0:
             return []
-        ball_geom = self.index.ball_geom
-        pairs = self.data.contact.geom[:ncon]
-        first = pairs[:, 0] == ball_geom
-        other = np.where(first, pairs[:, 1], pairs[:, 0])[first | (pairs[:, 1] == ball_geom)]
-        return [int(g) for g in other]
+        ball = self.index.ball_geom
+        pairs = self.data.contact.geom[:ncon].tolist()
+        return [b if a == ball else a for a, b in pairs if a == ball or b == ball]
 
     def ball_in_contact(self) -> bool:
         """Whether the ball touches anything (hand, arm, pedestal or floor)."""
@@ -204,6 +203,13 @@ class Simulation:
             for name, value in mujoco.mjtWarning.__members__.items()
             if name != "mjNWARNING" and self.data.warning[int(value)].number > 0
         }
+
+
+def _span(index: np.ndarray):
+    """A slice for consecutive indices (a view, not a gather), else the indices."""
+    start = int(index[0])
+    consecutive = np.array_equal(index, np.arange(start, start + len(index)))
+    return slice(start, start + len(index)) if consecutive else index
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
