@@ -3,7 +3,14 @@
 A closed-loop step is one 1 ms step of a throw: what the controller is given (the truth,
 or stereo images, detection, triangulation and the estimator), the controller, the
 measurements, the physics. The reference is ``mujoco.mj_step`` alone on the same model.
-Prints the speed of each as a fraction of the reference's (higher is better).
+Prints the speed of each as a fraction of the reference's (higher is better), and the same
+for a whole throw as a campaign runs it (``run_throw``: the feasibility analysis and the
+verdict too).
+
+Times are this process's CPU time (``time.process_time``), so that other work on a shared
+machine counts less; each throw is paired with a run of the reference just before it, and
+the ratio printed is the median over the pairs (the machine's speed drifts between pairs,
+hardly within one).
 
 Run: python benchmarks/bench_eval.py [--n N]
 """
@@ -12,26 +19,35 @@ import argparse
 import time
 
 import mujoco
+import numpy as np
 
 from catchmap.ball.scenarios import generate_throws
-from catchmap.evaluation.episode import build_rig, simulate
+from catchmap.evaluation.episode import build_rig, run_throw, simulate
 
 
 def raw_step_s(sim, throw, steps: int) -> float:
     sim.reset(throw=throw)
-    start = time.perf_counter()
+    start = time.process_time()
     for _ in range(steps):
         mujoco.mj_step(sim.model, sim.data)
-    return (time.perf_counter() - start) / steps
+    return (time.process_time() - start) / steps
 
 
-def closed_loop_step_s(rig, throws) -> float:
-    steps, start = 0, time.perf_counter()
+def timed_steps(run) -> tuple[float, int]:
+    """(CPU seconds, simulated steps) of one throw run by ``run``."""
+    start = time.process_time()
+    steps = run()
+    return time.process_time() - start, steps
+
+
+def ratios(rig, throws, run) -> tuple[float, float, float]:
+    """Median (raw step [s], closed-loop step [s], raw / closed-loop) over the throws."""
+    pairs = []
     for throw in throws:
-        trace = []
-        simulate(rig, throw, trace=trace)
-        steps += len(trace)
-    return (time.perf_counter() - start) / steps
+        raw = raw_step_s(rig.sim, throw, 1000)
+        seconds, steps = timed_steps(lambda throw=throw: run(rig, throw))
+        pairs.append((raw, seconds / steps, raw * steps / seconds))
+    return tuple(float(np.median(column)) for column in zip(*pairs, strict=True))
 
 
 def main() -> None:
@@ -41,12 +57,13 @@ def main() -> None:
     throws = generate_throws(args.n, seed=0)
     for vision in ("ideal", "stereo"):
         rig = build_rig(vision=vision)
-        simulate(rig, throws[0])  # warm up (compiled cycle, caches)
-        loop = closed_loop_step_s(rig, throws)
-        raw = raw_step_s(rig.sim, throws[0], 2000)
+        run_throw(throws[0], rig)  # warm up (compiled cycle, caches)
+        raw, loop, ratio = ratios(rig, throws, lambda r, t: simulate(r, t).steps)
+        _, whole, whole_ratio = ratios(rig, throws, lambda r, t: run_throw(t, r).sim_steps)
         print(
             f"{vision:>6}: closed-loop step {loop * 1e6:6.0f} µs, raw mj_step {raw * 1e6:4.0f} µs,"
-            f" speed ratio {raw / loop:.3f}"
+            f" speed ratio {ratio:.3f}; with the throw's analysis {whole * 1e6:6.0f} µs,"
+            f" ratio {whole_ratio:.3f}"
         )
 
 

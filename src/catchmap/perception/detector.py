@@ -25,26 +25,24 @@ MIN_FILL = 0.3
 def find_blobs(image: np.ndarray, threshold: float, origin=(0, 0)) -> list[Blob]:
     """Connected components of the pixels above threshold, with their image moments.
 
-    Only the bounding box of those pixels is labelled: its components are the image's, in
-    the same raster order, and each moment sums the same pixels in the same order
-    (``np.bincount``, as ``scipy.ndimage.sum`` does)."""
+    Only the bounding box of those pixels is labelled (its components are the image's, in
+    the same raster order) and only they are summed, in raster order, by ``np.bincount``
+    (as ``scipy.ndimage.sum`` does): the same numbers as over the whole image."""
     from scipy import ndimage
 
-    mask = image > threshold
-    if not mask.any():
+    rows, cols = np.nonzero(image > threshold)
+    if not rows.size:
         return []
-    r = np.flatnonzero(mask.any(axis=1))
-    c = np.flatnonzero(mask.any(axis=0))
-    r0, r1, c0, c1 = int(r[0]), int(r[-1]) + 1, int(c[0]), int(c[-1]) + 1
-    mask = mask[r0:r1, c0:c1]
+    r0, c0 = int(rows[0]), int(cols.min())
+    mask = np.zeros((int(rows[-1]) + 1 - r0, int(cols.max()) + 1 - c0), dtype=bool)
+    mask[rows - r0, cols - c0] = True
     labels, _ = ndimage.label(mask)
-    flat = labels.ravel()
-    weights = np.where(mask, image[r0:r1, c0:c1], 0.0)
-    rows, cols = np.indices(mask.shape)
-    m00 = np.bincount(flat, weights.ravel())[1:]
-    mu = np.bincount(flat, (weights * (cols + c0 + 0.5)).ravel())[1:] / m00 + origin[0]
-    mv = np.bincount(flat, (weights * (rows + r0 + 0.5)).ravel())[1:] / m00 + origin[1]
-    area = np.bincount(flat)[1:]
+    label = labels[rows - r0, cols - c0]
+    weights = image[rows, cols]
+    m00 = np.bincount(label, weights)[1:]
+    mu = np.bincount(label, weights * (cols + 0.5))[1:] / m00 + origin[0]
+    mv = np.bincount(label, weights * (rows + 0.5))[1:] / m00 + origin[1]
+    area = np.bincount(label)[1:]
     blobs = []
     for k, box in enumerate(ndimage.find_objects(labels)):
         box_area = (box[0].stop - box[0].start) * (box[1].stop - box[1].start)
@@ -96,12 +94,12 @@ class BallDetector:
         origin = (max(u0, 0), max(v0, 0))
         pixels = frame.pixels(u0, v0, u0 + 2 * w + 1, v0 + 2 * w + 1)
         near = [
-            b
+            (distance, b)
             for b in find_blobs(pixels, self.threshold, origin)
-            if b.area <= self.max_area_px and np.linalg.norm(b.uv - predicted) <= w
+            if b.area <= self.max_area_px and (distance := np.linalg.norm(b.uv - predicted)) <= w
         ]
         if near:
-            best = min(near, key=lambda b: np.linalg.norm(b.uv - predicted))
+            best = min(near, key=lambda db: db[0])[1]
             self.velocity, self.track, self.misses = best.uv - self.track, best.uv, 0
             return best.uv
         self.misses += 1

@@ -10,6 +10,7 @@ that reads out a region of interest.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -60,8 +61,9 @@ def _add_discs(image, u0, v0, discs, supersample, weight) -> None:
 
     A disc's coverage of a pixel is the share of its s × s sub-pixel samples inside it, the
     samples counted over the disc's bounding box (one pixel of margin) clipped to the
-    image; all discs are tested in one array, each box padded to the largest (the padding
-    lies beyond its disc: no sample there is inside)."""
+    image. All discs are tested in one array, each box padded to the largest (no sample of
+    the padding is inside its disc); the samples are counted per pixel by products with
+    0/1 matrices, exact for counts this small."""
     rows, cols = image.shape
     boxes = []
     for u, v, rho in discs:
@@ -70,23 +72,32 @@ def _add_discs(image, u0, v0, discs, supersample, weight) -> None:
         a1 = min(math.ceil(u + rho) + 1, u0 + cols)
         b1 = min(math.ceil(v + rho) + 1, v0 + rows)
         if a1 > a0 and b1 > b0:
-            boxes.append((a0, b0, a1, b1, u, v, rho))
+            boxes.append((a0, b0, a1, b1, u, v, rho**2))
     if not boxes:
         return
     s = supersample
     box = np.array(boxes)
-    width, height = int(np.max(box[:, 2] - box[:, 0])), int(np.max(box[:, 3] - box[:, 1]))
-    offsets = (np.arange(s) + 0.5) / s
-    us = box[:, 0:1] + (np.arange(width)[:, None] + offsets[None, :]).ravel()[None, :]
-    vs = box[:, 1:2] + (np.arange(height)[:, None] + offsets[None, :]).ravel()[None, :]
-    du2 = (us - box[:, 4:5]) ** 2
-    dv2 = (vs - box[:, 5:6]) ** 2
-    rho2 = np.array([rho**2 for *_, rho in boxes])[:, None, None]
-    inside = (du2[:, None, :] + dv2[:, :, None]) <= rho2
-    cover = inside.reshape(len(boxes), height, s, width, s).mean(axis=(2, 4))
+    width = max(a1 - a0 for a0, _, a1, *_ in boxes)
+    height = max(b1 - b0 for _, b0, _, b1, *_ in boxes)
+    du2 = (box[:, 0:1] + _samples(width, s) - box[:, 4:5]) ** 2
+    dv2 = (box[:, 1:2] + _samples(height, s) - box[:, 5:6]) ** 2
+    inside = (du2[:, None, :] + dv2[:, :, None]) <= box[:, 6, None, None]
+    cover = (_block_sum(height, s) @ inside @ _block_sum(width, s).T) / (s * s)
     for k, (a0, b0, a1, b1, *_) in enumerate(boxes):
         block = cover[k, : b1 - b0, : a1 - a0]
         image[b0 - v0 : b1 - v0, a0 - u0 : a1 - u0] += weight * block
+
+
+@functools.cache
+def _samples(n: int, s: int) -> np.ndarray:
+    """Sub-pixel sample offsets (i + (j + 1/2) / s) over n pixels, shape (n s,)."""
+    return (np.arange(n)[:, None] + (np.arange(s) + 0.5) / s).ravel()
+
+
+@functools.cache
+def _block_sum(n: int, s: int) -> np.ndarray:
+    """The 0/1 matrix that sums each pixel's s samples, shape (n, n s)."""
+    return np.repeat(np.eye(n), s, axis=1)
 
 
 def projected_disc(camera: PinholeCamera, p_ball: np.ndarray, radius: float):

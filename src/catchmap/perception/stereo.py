@@ -12,6 +12,7 @@ after their exposure.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -122,6 +123,7 @@ class StereoVision:
             BallDetector(config.threshold, config.window_px, config.lost_frames) for _ in cameras
         ]
         self.queue: deque[Measurement] = deque()
+        self._ray_geom = np.array([-1], dtype=np.int32)  # mj_ray writes the geom hit here
         self._period = 1.0 / config.rate_hz
         self._next_exposure = 0.0
         self._renderer = None
@@ -174,8 +176,8 @@ class StereoVision:
         import mujoco
 
         direction = p - cam.c
-        distance = np.linalg.norm(direction)
-        geom = np.array([-1], dtype=np.int32)
+        distance = math.sqrt(direction.dot(direction))  # np.linalg.norm's own sum
+        geom = self._ray_geom
         hit = mujoco.mj_ray(
             self.sim.model, self.sim.data, cam.c, direction / distance, None, 1, -1, geom
         )
