@@ -11,7 +11,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
-import mujoco
 import numpy as np
 
 from catchmap.ball.throw import Throw
@@ -47,16 +46,12 @@ class Runner:
     def run(self, throw: Throw) -> Finished:
         """Run one throw. An exception inside it becomes the throw's ``error`` record, so
         that one throw cannot stop a campaign."""
-        # MuJoCo counts its own steps (reset zeroes the count; an unreachable throw, not
-        # simulated, is not reset): the simulated steps at no cost per step.
-        steps = self.rig.sim.data.timer[mujoco.mjtTimer.mjTIMER_STEP]
-        steps.number = 0
         trace = [] if self.keep_trace else None
         try:
             record = run_throw(throw, rig=self.rig, trace=trace)
         except Exception as exc:
             record = ThrowRecord.failed(throw.name, self.rig.robot.nq, describe(exc))
-        return Finished(record, int(steps.number), trace)
+        return Finished(record, record.sim_steps, trace)
 
 
 def describe(exc: BaseException) -> str:
@@ -241,9 +236,10 @@ class RecordStream:
             name = doc.get("name")
             if not 0 <= index < len(throws) or throws[index].name != name:
                 raise self._refuse(f"its throw {index} is {name}, not one of this campaign's")
-            fields = {k: v for k, v in doc.items() if k not in ("index", "sim_steps")}
+            fields = {k: v for k, v in doc.items() if k != "index"}
             try:
-                done[index] = Finished(record_from_dict(fields), int(doc.get("sim_steps", 0)))
+                record = record_from_dict(fields)
+                done[index] = Finished(record, record.sim_steps)
             except (KeyError, TypeError, ValueError):
                 raise self._refuse(
                     f"its throw {index} is not a record this version reads"
@@ -260,7 +256,7 @@ class RecordStream:
                 if not self._good_bytes:
                     self._file.write(self._line({"catchmap_eval": self.campaign}))
             line = {"index": index, **record_dict(finished.record)}
-            self._file.write(self._line({**line, "sim_steps": finished.sim_steps}))
+            self._file.write(self._line(line))
             self._file.flush()
         except OSError as exc:
             raise CatchmapError(f"cannot write {self.path}: {exc.strerror}") from None

@@ -38,6 +38,7 @@ class ThrowRecord:
             simulated ball from the given flight before the first contact [m]; None for
             generated throws.
         error: what was raised while running the throw (reason ``error``); "" otherwise.
+        sim_steps: the simulated time steps of the closed loop (0: not simulated).
     """
 
     name: str
@@ -61,6 +62,7 @@ class ThrowRecord:
     catch_kind: str = ""
     contact_gap_s: float = float("nan")
     error: str = ""
+    sim_steps: int = 0
 
     @classmethod
     def unreachable(cls, name: str, m: int) -> ThrowRecord:
