@@ -130,5 +130,5 @@ def test_balls_behind_and_past_the_base_leave_the_arm_within_its_limits():
     throws = generate_throws(6, seed=1, scenario="stray")
     for throw in (throws[5], throws[1], throws[4]):
         record = run_throw(throw, rig=rig)
-        assert record.reason != "unreachable", "the test needs a throw that is simulated"
+        assert record.sim_steps > 0
         assert record.joint_limit_margin_rad >= 0.0, (throw.name, record)

@@ -113,7 +113,9 @@ def test_every_family_generates_what_its_name_says():
 def test_unreachable_only_when_the_flight_never_crosses_the_surface(rig):
     away = np.arange(0.0, 0.3, 0.001)
     p = np.column_stack([3.0 + 5.0 * away, np.zeros_like(away), np.full_like(away, 1.5)])
-    assert run_throw(Throw(away, p, "away"), rig=rig).reason == "unreachable"
+    away_record = run_throw(Throw(away, p, "away"), rig=rig)
+    assert away_record.reason == "unreachable"
+    assert away_record.sim_steps > 0, "the arm still faces it: it must stay safe"
     frozen = run_throw(generate_throws(1, seed=0)[0], controller=HoldPose(Robot()))
     assert frozen.reason != "unreachable"
 

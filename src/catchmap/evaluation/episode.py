@@ -115,8 +115,8 @@ def run_throw(
 ) -> ThrowRecord:
     """Simulate one throw against the rig's controller.
 
-    Only a throw whose flight never crosses the catching surface is not simulated
-    (``unreachable``); the arm faces every other one.
+    Every throw is simulated: one whose flight never crosses the catching surface too (the
+    controller still sees it and must stay safe), recorded ``unreachable`` unless caught.
 
     Args:
         rig: reuse this rig (campaigns); else one is built from ``options`` (see
@@ -130,11 +130,13 @@ def run_throw(
     """
     rig = rig or build_rig(**options)
     try:
-        catch_ratio = catch_speed_ratio(rig, throw)
+        catch_ratio, unreachable = catch_speed_ratio(rig, throw), False
     except UnreachableThrow:
-        return ThrowRecord.unreachable(throw.name, rig.robot.nq)
+        catch_ratio, unreachable = float("nan"), True
     monitor = simulate(rig, throw, log, trace)
     success, reason = monitor.judge(catch_ratio)
+    if unreachable and not success:
+        reason = "unreachable"
     return _record(throw.name, success, reason, monitor, catch_ratio)
 
 
