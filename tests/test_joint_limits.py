@@ -132,3 +132,18 @@ def test_balls_behind_and_past_the_base_leave_the_arm_within_its_limits():
         record = run_throw(throw, rig=rig)
         assert record.sim_steps > 0
         assert record.joint_limit_margin_rad >= 0.0, (throw.name, record)
+
+
+def test_the_summary_shows_the_smallest_margin_and_flags_a_throw_beyond_a_limit():
+    from dataclasses import replace
+
+    from catchmap.evaluation.record import ThrowRecord
+    from catchmap.evaluation.stats import summarize
+
+    base = ThrowRecord.failed("a", 4, "x")
+    inside = [replace(base, name=f"t{k}", joint_limit_margin_rad=0.1 * (k + 1)) for k in range(3)]
+    summary = summarize(inside, 1.0)
+    assert summary.joint_limit_margin_rad == pytest.approx(0.1)
+    assert summary.joint_limit_violations == 0 and "no limit crossed" in summary.table()
+    beyond = summarize([*inside, replace(base, name="t9", joint_limit_margin_rad=-0.02)], 1.0)
+    assert beyond.joint_limit_violations == 1 and "VIOLATED" in beyond.table()
