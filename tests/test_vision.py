@@ -239,3 +239,13 @@ def test_only_image_formation_reads_the_true_ball():
                     readers.add(f"{path.stem}.{node.name}")
     # The camera images (formation) and the ideal sensor, which is the truth by definition.
     assert readers == {"stereo.frame", "pipeline.__call__"}, readers
+
+
+def test_a_window_wholly_outside_the_image_is_empty():
+    from catchmap.perception.image import Frame
+
+    background = np.full((128, 128), 0.2)
+    frame = Frame(128, 128, [], background, 0.05, np.random.default_rng(0))
+    for window in ((-20, 10, -4, 30), (10, -20, 30, -4), (140, 10, 150, 30)):
+        assert frame.pixels(*window).size == 0, window
+    assert frame.pixels(-4, -4, 4, 4).shape == (4, 4)

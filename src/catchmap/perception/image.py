@@ -40,8 +40,9 @@ class Frame:
         """Intensities of the pixels [v0, v1) × [u0, u1), clipped to the image, shape
         (v1 - v0, u1 - u0)."""
         u0, v0 = max(u0, 0), max(v0, 0)
-        u1, v1 = min(u1, self.width), min(v1, self.height)
-        shape = (max(v1 - v0, 0), max(u1 - u0, 0))
+        # A window wholly outside the image is empty (never a slice that wraps around).
+        u1, v1 = max(min(u1, self.width), u0), max(min(v1, self.height), v0)
+        shape = (v1 - v0, u1 - u0)
         image = np.zeros(shape) if self.background is None else self.background[v0:v1, u0:u1]
         image = image.astype(float, copy=True)
         if self.discs:
