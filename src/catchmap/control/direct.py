@@ -18,7 +18,7 @@ PD law saturated at the limits (:class:`catchmap.control.servo.Servo`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -177,12 +177,15 @@ class CatchController:
         started = self.t0_s is None
         command = self._step(time_s, ball, joints.q, joints.qd)
         fraction, self._catch_fraction = self._catch_fraction, None
-        return replace(
-            command,
-            phase=self.phase,
-            started=started and self.t0_s is not None,
-            catch_fraction=fraction,
-            failure=self.failure,
+        return Command(
+            command.tau,
+            command.q_fingers,
+            self.phase,
+            command.q_des,
+            command.qd_des,
+            started and self.t0_s is not None,
+            fraction,
+            self.failure,
         )
 
     def _step(self, time_s, ball, q, qd) -> Command:

@@ -12,7 +12,7 @@ finite, within the torque limits, with finite finger targets within their range.
 
 from __future__ import annotations
 
-from dataclasses import replace
+import math
 
 import numpy as np
 
@@ -27,23 +27,27 @@ MAX_JOINT_ANGLE_RAD = 2 * np.pi
 MAX_JOINT_SPEED_RAD_S = 200.0
 
 
+def _bounded(x, n: int, bound: float) -> np.ndarray | None:
+    """``x`` as ``n`` floats if every ``|x_i| <= bound`` (so every one finite), else None."""
+    try:
+        values = np.asarray(x, dtype=float).reshape(n)
+    except (TypeError, ValueError, AttributeError):
+        return None
+    return values if np.abs(values).max() <= bound else None  # False for NaN
+
+
 def sane_ball(ball: BallState | None) -> BallState | None:
     """The ball state if it is a valid, finite, physical measurement, else None."""
     if ball is None or not getattr(ball, "valid", False):
         return None
     try:
-        p, v, a = (np.asarray(x, dtype=float).reshape(3) for x in (ball.p, ball.v, ball.a))
         t = float(ball.t_s)
+        p = _bounded(ball.p, 3, MAX_BALL_POSITION_M)
+        v = _bounded(ball.v, 3, MAX_BALL_SPEED_MPS)
+        a = _bounded(ball.a, 3, MAX_BALL_ACCEL_MPS2)
     except (TypeError, ValueError, AttributeError):
         return None
-    values = np.concatenate([p, v, a, [t]])
-    if not np.all(np.isfinite(values)):
-        return None
-    if (
-        np.max(np.abs(p)) > MAX_BALL_POSITION_M
-        or np.max(np.abs(v)) > MAX_BALL_SPEED_MPS
-        or np.max(np.abs(a)) > MAX_BALL_ACCEL_MPS2
-    ):
+    if p is None or v is None or a is None or not math.isfinite(t):
         return None
     return BallState(t, p, v, a, True)
 
@@ -51,15 +55,11 @@ def sane_ball(ball: BallState | None) -> BallState | None:
 def sane_joints(joints: JointState, nq: int) -> tuple[np.ndarray, np.ndarray] | None:
     """(q, qd) if the joint state is finite and physical, else None."""
     try:
-        q = np.asarray(joints.q, dtype=float).reshape(nq)
-        qd = np.asarray(joints.qd, dtype=float).reshape(nq)
-    except (TypeError, ValueError, AttributeError):
+        q = _bounded(joints.q, nq, MAX_JOINT_ANGLE_RAD)
+        qd = _bounded(joints.qd, nq, MAX_JOINT_SPEED_RAD_S)
+    except AttributeError:
         return None
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-        return None
-    if np.max(np.abs(q)) > MAX_JOINT_ANGLE_RAD or np.max(np.abs(qd)) > MAX_JOINT_SPEED_RAD_S:
-        return None
-    return q, qd
+    return None if q is None or qd is None else (q, qd)
 
 
 class Guard:
@@ -127,16 +127,23 @@ class Guard:
         """The command, or an exception if it is not finite (the guard then takes over)."""
         tau = np.asarray(command.tau, dtype=float).reshape(self.robot.nq)
         fingers = np.asarray(command.q_fingers, dtype=float).reshape(self.finger_low.shape)
-        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(fingers))):
+        if not (np.isfinite(tau).all() and np.isfinite(fingers).all()):
             raise FloatingPointError("the command is not finite")
-        q_des = np.nan_to_num(np.asarray(command.q_des, dtype=float))
-        qd_des = np.nan_to_num(np.asarray(command.qd_des, dtype=float))
-        return replace(
-            command,
-            tau=np.clip(tau, -self.robot.tau_max, self.robot.tau_max),
-            q_fingers=np.clip(fingers, self.finger_low, self.finger_high),
-            q_des=q_des,
-            qd_des=qd_des,
+        # Copies: the command outlives the controller's buffers.
+        q_des = np.array(command.q_des, dtype=float)
+        qd_des = np.array(command.qd_des, dtype=float)
+        if not (np.isfinite(q_des).all() and np.isfinite(qd_des).all()):
+            q_des, qd_des = np.nan_to_num(q_des), np.nan_to_num(qd_des)
+        tau_max = self.robot.tau_max
+        return Command(
+            np.minimum(np.maximum(tau, -tau_max), tau_max),
+            np.minimum(np.maximum(fingers, self.finger_low), self.finger_high),
+            command.phase,
+            q_des,
+            qd_des,
+            command.started,
+            command.catch_fraction,
+            command.failure,
         )
 
     def _safe(self, t: float, q: np.ndarray, qd: np.ndarray) -> Command:

@@ -56,17 +56,17 @@ class LimitShield:
 
     def safe(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Per joint: inside the limits and able to stop before them in time."""
-        stop = qd * np.abs(qd) / (2.0 * self.decel)  # signed stopping distance
-        return (q >= self.low) & (q <= self.high) & (q + stop >= self.low) & (q + stop <= self.high)
+        stopped_at = q + qd * np.abs(qd) / (2.0 * self.decel)  # braking from now
+        return (np.minimum(q, stopped_at) >= self.low) & (np.maximum(q, stopped_at) <= self.high)
 
     def shape(self, ref: Reference) -> tuple[Reference, bool]:
         """The reference to track, and whether it differs from ``ref``."""
         last = self._last
-        qd = np.clip(ref.qd, -self.qd_max, self.qd_max)
-        changed = bool(np.any(qd != ref.qd))
-        ref = Reference(ref.q, qd, ref.qdd) if changed else ref
+        changed = not (np.abs(ref.qd) <= self.qd_max).all()
+        if changed:
+            ref = Reference(ref.q, np.clip(ref.qd, -self.qd_max, self.qd_max), ref.qdd)
         ok = self.safe(ref.q, ref.qd)
-        if last is not None:
+        if last is not None and self.engaged.any():
             # A held joint rejoins once the phase's reference is safe again and back on the
             # inner side of where it is held.
             outward = np.sign(last.q - 0.5 * (self.low + self.high))
