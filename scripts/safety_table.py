@@ -2,7 +2,8 @@
 the catches, the throws that raised, the controller's faults and declines, and the
 joint-limit margins (any throw beyond a limit counted).
 
-Run: python scripts/safety_table.py safety/*.json
+Run: python scripts/safety_table.py safety/*.json (or the .jsonl streams of a campaign
+still running)
 """
 
 import json
@@ -34,10 +35,14 @@ def main(paths: list[str]) -> None:
     )
     print("|---|---|---|---|---|---|---|---|---|")
     for path in paths:
-        data = json.load(open(path))
-        records = data["throws"]
+        if path.endswith(".jsonl"):  # a campaign still running, or stopped: its stream
+            lines = [json.loads(line) for line in open(path) if line.strip()]
+            name, records = lines[0]["catchmap_eval"].get("scenario") or path, lines[1:]
+        else:
+            data = json.load(open(path))
+            name, records = data.get("scenario") or path, data["throws"]
         everything += records
-        print(row(data.get("scenario") or path, records))
+        print(row(name, records))
     print(row("all", everything))
 
 
