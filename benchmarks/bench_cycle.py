@@ -51,8 +51,17 @@ def main() -> None:
     print(f"pinocchio.rnea (reference):  {t_rnea * 1e6:8.2f} us")
     print(f"fast cycle (generated C):    {t_fast * 1e6:8.2f} us  = {t_fast / t_rnea:5.2f} x rnea")
     print(f"reference cycle (NumPy/pin): {t_ref * 1e6:8.2f} us  = {t_ref / t_rnea:5.1f} x rnea")
-    t_first = per_call(first_cycle(robot, learned, states), 50)
-    print(f"first controller cycle:      {t_first * 1e6:8.2f} us  = {t_first / 1e-3:5.2f} x 1 ms")
+    run_first = first_cycle(robot, learned, states)
+    singles = []
+    for _ in range(200):  # single calls: a real-time loop cares about each one
+        start = time.perf_counter()
+        run_first()
+        singles.append(time.perf_counter() - start)
+    best, median = np.min(singles), np.median(singles)
+    print(
+        f"first controller cycle:      {best * 1e6:8.2f} us best, {median * 1e6:.2f} us median"
+        f" of 200  = {median / 1e-3:5.2f} x 1 ms"
+    )
 
 
 def first_cycle(robot, learned, states):
