@@ -342,8 +342,9 @@ def _sampled(sc, seed, plans, extra, duration, dt, shoulder) -> list[Throw]:
 
 
 # Off-nominal throws (``stray``): where no catch is expected but the arm must stay safe.
-# Each kind: release box, target box [m] ((lo, hi) per axis; y of ``mirror_y`` kinds takes
-# either sign), and the speed range [m/s] the ball covers the straight line with.
+# Each kind: release box, target box [m] ((lo, hi) per axis; the target's y of the
+# ``_MIRROR_Y`` kinds takes either sign), and the speed range [m/s] the ball covers the
+# straight line with.
 STRAY_KINDS: dict[str, dict] = {
     "wide miss": dict(
         release=((2.5, 3.5), (-0.6, 0.6), (1.2, 2.0)),

@@ -408,24 +408,27 @@ def _bounds_problem(t_s: np.ndarray, p_valid: np.ndarray) -> str | None:
 
 def _span_problem(span_s: float) -> str | None:
     """Why times spanning ``span_s`` [s] are not one flight in seconds, or None."""
-    if span_s <= MAX_DURATION_S:
-        return None
-    return (
+    said = (
         f"the samples span {span_s:.4g} s but a throw file holds one flight of at most "
         f"{MAX_DURATION_S:g} s; "
-        + _unit_hint(span_s / 1000.0 <= MAX_DURATION_S, "times", "milliseconds", "[s]")
     )
+    return _seconds_problem(span_s, MAX_DURATION_S, said)
 
 
 def _step_problem(step_s: float) -> str | None:
     """Why samples ``step_s`` [s] apart (median) are not a tracker's, or None."""
-    if step_s <= MAX_STEP_S:
-        return None
-    return (
+    said = (
         f"samples are {step_s:.4g} s apart (median) but a tracker records at least every "
         f"{MAX_STEP_S:g} s; "
-        + _unit_hint(step_s / 1000.0 <= MAX_STEP_S, "times", "milliseconds", "[s]")
     )
+    return _seconds_problem(step_s, MAX_STEP_S, said)
+
+
+def _seconds_problem(value_s: float, limit_s: float, said: str) -> str | None:
+    """``said`` with a unit hint where ``value_s`` exceeds ``limit_s`` [s], else None."""
+    if value_s <= limit_s:
+        return None
+    return said + _unit_hint(value_s / 1000.0 <= limit_s, "times", "milliseconds", "[s]")
 
 
 def _extent_problem(distance_m: float) -> str | None:
