@@ -8,7 +8,13 @@ from catchmap.arm.robot import Q_READY, Robot
 from catchmap.ball.flight import acceleration
 from catchmap.ball.scenarios import generate_throws
 from catchmap.control.direct import CatchController, ControllerConfig
-from catchmap.control.limits import LIMIT_MARGIN_RAD, LimitShield, braking_deceleration
+from catchmap.control.limits import (
+    ARM_MARGIN_RAD,
+    LIMIT_MARGIN_RAD,
+    LimitShield,
+    braking_deceleration,
+    coupled_deceleration,
+)
 from catchmap.control.servo import Reference
 from catchmap.control.types import BallState, JointState
 from catchmap.mapping.learned import load_default_mapping
@@ -74,6 +80,46 @@ def test_a_reference_starting_beyond_a_limit_is_brought_inside():
     assert shaped and np.all(ref.q <= ROBOT.q_max) and np.all(ref.q >= ROBOT.q_min)
 
 
+def test_the_coupled_deceleration_is_there_with_every_joint_braking_in_every_pose():
+    coupled = coupled_deceleration(ROBOT, 0.8)
+    assert np.all(coupled > 0.0) and np.all(coupled < DECEL)
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        q = rng.uniform(ROBOT.q_min, ROBOT.q_max)
+        need = np.abs(ROBOT.mass_matrix(q)) @ coupled + np.abs(ROBOT.gravity(q))
+        # The grid is 5 poses per joint: off it, allow what the grid cannot see.
+        assert np.all(need <= 0.8 * ROBOT.tau_max * 1.05), (q, need / ROBOT.tau_max)
+
+
+def test_an_arm_running_ahead_of_its_reference_into_a_limit_is_stopped_from_where_it_is():
+    coupled = coupled_deceleration(ROBOT, 0.8)
+    shield = LimitShield(ROBOT, DECEL, 1e-3, arm_decel=coupled)
+    joint = 1
+    # The reference is at rest well inside; the arm itself is 0.3 rad short of J2's upper
+    # limit at 12 rad/s, more than it can stop from even at the deceleration it has alone.
+    q_ref = Q_READY.copy()
+    q_arm, qd_arm = Q_READY.copy(), np.zeros(4)
+    q_arm[joint], qd_arm[joint] = ROBOT.q_max[joint] - 0.3, 12.0
+    assert 12.0**2 / (2 * DECEL[joint]) > 0.3 - ARM_MARGIN_RAD
+    here = shield.stop_deceleration(q_arm, qd_arm)
+    assert np.all(here >= coupled - 1e-9) and np.all(here <= DECEL + 1e-9)
+    ref, shaped = shield.shape(Reference(q_ref, np.zeros(4), np.zeros(4)), q_arm, qd_arm)
+    assert shaped and shield.stopping and shield.stopped_for == joint
+    assert shield.engaged.all(), "every joint stops"
+    # It brakes from the arm's state (not from the reference 0.3 rad behind), at a speed
+    # from which the stop's deceleration brings it to rest inside the limits.
+    assert ref.q[joint] == pytest.approx(q_arm[joint], abs=0.02)
+    room = ROBOT.q_max[joint] - LIMIT_MARGIN_RAD - ref.q[joint]
+    assert 0.0 <= ref.qd[joint] <= np.sqrt(2 * here[joint] * room) + 1e-9
+    assert ref.q[joint] <= ROBOT.q_max[joint] - LIMIT_MARGIN_RAD
+    # The same arm at rest there, or slow enough to stop, is left alone.
+    for speed in (0.0, 1.0):
+        shield.reset()
+        qd_arm[joint] = speed
+        ref, shaped = shield.shape(Reference(q_ref, np.zeros(4), np.zeros(4)), q_arm, qd_arm)
+        assert not shaped and not shield.stopping
+
+
 def _run(controller, ball_at, steps, joints=None):
     controller.reset()
     commands = []
@@ -132,6 +178,20 @@ def test_balls_behind_and_past_the_base_leave_the_arm_within_its_limits():
         record = run_throw(throw, rig=rig)
         assert record.sim_steps > 0
         assert record.joint_limit_margin_rad >= 0.0, (throw.name, record)
+
+
+def test_the_campaign_throws_that_ended_beyond_a_limit_now_stay_inside():
+    # The three worst of the 10,000-throw campaign (seed 11) before the shield checked the
+    # measured arm: J3 0.084 and 0.070 rad and J1 0.045 rad beyond their limits, carried
+    # there by the coupling of other joints braking.
+    from catchmap.ball.scenarios import stray_throws
+    from catchmap.evaluation.episode import build_rig, run_throw
+
+    rig = build_rig()
+    throws = stray_throws(1226, seed=11)
+    for k in (174, 906, 1225):
+        record = run_throw(throws[k], rig=rig)
+        assert record.joint_limit_margin_rad >= 0.0, (throws[k].name, record)
 
 
 def test_the_summary_shows_the_smallest_margin_and_flags_a_throw_beyond_a_limit():

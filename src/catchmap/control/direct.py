@@ -25,7 +25,7 @@ import numpy as np
 from catchmap.arm.robot import HAND_OPEN, Q_READY, Robot
 from catchmap.control.guard import Guard
 from catchmap.control.hand import Hand
-from catchmap.control.limits import LimitShield, braking_deceleration
+from catchmap.control.limits import LimitShield, braking_deceleration, coupled_deceleration
 from catchmap.control.phases import Brake, FollowThrough
 from catchmap.control.servo import Reference, Servo
 from catchmap.control.types import BallState, Command, JointState
@@ -119,8 +119,14 @@ class CatchController:
             config.hand,
             dt_s,
         )
-        decel = braking_deceleration(robot, config.brake_torque_fraction)
-        self.shield = LimitShield(robot, decel, dt_s)
+        fraction = config.brake_torque_fraction
+        self.shield = LimitShield(
+            robot,
+            braking_deceleration(robot, fraction),
+            dt_s,
+            arm_decel=coupled_deceleration(robot, fraction),
+            torque_fraction=fraction,
+        )
         self.fast = None
         if use_fast:
             from catchmap.mapping.fast import FastMapping
@@ -281,7 +287,7 @@ class CatchController:
 
     def _track_command(self, q, qd) -> Command:
         q_d, qd_d, tau_d = self._last
-        ref, shaped = self.shield.shape(Reference(q_d, qd_d, self._qdd_des))
+        ref, shaped = self.shield.shape(Reference(q_d, qd_d, self._qdd_des), q, qd)
         if shaped:
             tau_d = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
         tau = self.servo.torque(tau_d, ref.q, ref.qd, q, qd)
@@ -326,7 +332,7 @@ class CatchController:
     def _reference_command(self, time_s, ref: Reference, q, qd) -> Command:
         """Computed torque on a phase's reference; at the phase's end, rest begins."""
         name = self._phase_object.name
-        ref, _ = self.shield.shape(ref)
+        ref, _ = self.shield.shape(ref, q, qd)
         if self._phase_object.finished:
             self.phase, self.t_rest_s, self._hold_q = "hold", time_s, ref.q
         tau_ff = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
@@ -335,7 +341,7 @@ class CatchController:
 
     def _hold(self, q, qd) -> Command:
         zero = np.zeros(self.robot.nq)
-        ref, shaped = self.shield.shape(Reference(self._hold_q, zero, zero))
+        ref, shaped = self.shield.shape(Reference(self._hold_q, zero, zero), q, qd)
         if shaped:
             tau_ff = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
         else:

@@ -1,4 +1,5 @@
-"""Joint limits as a hard constraint on every reference the controller tracks.
+"""Joint limits as a hard constraint on every reference the controller tracks, and on the
+arm that tracks it.
 
 :class:`LimitShield` sits between a phase's reference and the servo. Where the reference is
 safely inside the limits it passes unchanged: inside ``[q_min + margin, q_max − margin]``,
@@ -9,6 +10,23 @@ back inside and turns away from the limit; the reference then rejoins it. So the
 reference never leaves the limits, never exceeds the speed limits, and always keeps the
 distance it needs to stop (position-aware braking). Reference speeds are clipped to
 ``±q̇_max`` (the arm's own speed is the servo's: the actuators saturate it).
+
+References plan their stops at the deceleration a joint has braking on its own
+(:func:`braking_deceleration`). The arm cannot always follow: when other joints brake or
+saturate too, their inertial coupling, gravity and the velocity terms take part of its
+torque, and it runs ahead of its reference (the 10,000-throw campaign found joints up to
+0.084 rad beyond their limits that way, with every reference inside). So the measured arm
+is checked as well, against the URDF's limits less ``arm_margin``:
+
+1. at :func:`coupled_deceleration`, a deceleration it has in every pose, the velocity
+   terms aside (cheap: most cycles end here);
+2. where that fails, at :meth:`LimitShield.stop_deceleration`, what a stop of every joint
+   at once has in this very pose and at this speed, the joints at risk paying for gravity,
+   the velocity terms and the others' braking.
+
+If the arm could not stop inside its limits even then, every joint stops, from where the
+arm is (not where its reference was), at that deceleration, re-planned each cycle while
+the danger lasts (``stopping``; ``stopped_for`` names the joint).
 """
 
 from __future__ import annotations
@@ -22,45 +40,101 @@ from catchmap.control.servo import Reference
 
 # How far inside the URDF's limits references stay [rad]: the servo's tracking error.
 LIMIT_MARGIN_RAD = 0.05
+# How far inside them the measured arm is held [rad].
+ARM_MARGIN_RAD = 0.01
+
+
+def _grid_poses(robot: Robot) -> list[np.ndarray]:
+    """Poses on a 5⁴ grid within the limits (J1 at 0: it does not change the dynamics)."""
+    grid = [np.linspace(lo, hi, 5) for lo, hi in zip(robot.q_min[1:], robot.q_max[1:], strict=True)]
+    return [np.array((0.0, *rest)) for rest in itertools.product(*grid)]
 
 
 def braking_deceleration(robot: Robot, torque_fraction: float) -> np.ndarray:
     """Per joint, the deceleration ``torque_fraction · τ_max / M_ii`` at the arm's largest
-    inertia over a grid of poses within the limits [rad/s²], shape (m,)."""
-    grid = [np.linspace(lo, hi, 5) for lo, hi in zip(robot.q_min[1:], robot.q_max[1:], strict=True)]
-    largest = np.zeros(robot.nq)
-    for rest in itertools.product(*grid):
-        q = np.array((0.0, *rest))
-        largest = np.maximum(largest, np.diag(robot.mass_matrix(q)))
+    inertia over a grid of poses within the limits [rad/s²], shape (m,): what one joint
+    has braking on its own."""
+    largest = np.max([np.diag(robot.mass_matrix(q)) for q in _grid_poses(robot)], axis=0)
     return torque_fraction * robot.tau_max / largest
+
+
+def coupled_deceleration(robot: Robot, torque_fraction: float) -> np.ndarray:
+    """Per joint, a deceleration [rad/s²], shape (m,), that every joint has at the same
+    time, in every pose of the grid, on ``torque_fraction · τ_max``.
+
+    It is ``λ ·`` :func:`braking_deceleration`, with the largest λ ≤ 1 for which
+    ``|M(q)| a + |g(q)| ≤ torque_fraction · τ_max`` at every grid pose: the inertial
+    coupling of the other joints' braking and gravity are paid for first, and the rest of
+    the torque (``1 − torque_fraction``) is left for the velocity terms.
+    """
+    alone = braking_deceleration(robot, torque_fraction)
+    budget = torque_fraction * robot.tau_max
+    scale = 1.0
+    for q in _grid_poses(robot):
+        left = budget - np.abs(robot.gravity(q))
+        scale = min(scale, float(np.min(left / (np.abs(robot.mass_matrix(q)) @ alone))))
+    if not scale > 0.0:
+        raise ValueError(f"torque_fraction {torque_fraction} leaves no torque to brake with")
+    return scale * alone
 
 
 class LimitShield:
     """Keeps a stream of references inside the joint limits (see the module's docstring).
 
     Args:
-        robot: the arm (position and speed limits). decel: braking deceleration per joint
-            [rad/s²], shape (m,). dt_s: the control period [s]. margin: distance kept from
-            the URDF's limits [rad].
+        robot: the arm (position, speed and torque limits, dynamics). decel: braking
+            deceleration per joint [rad/s²], shape (m,), that references plan their stops
+            with (:func:`braking_deceleration`). dt_s: the control period [s]. margin:
+            distance references keep from the URDF's limits [rad].
+        arm_decel: a deceleration the measured arm has whatever its state, with every joint
+            braking [rad/s²] (:func:`coupled_deceleration`; default ``decel``): where the
+            arm can stop inside its limits at it, no closer look is needed.
+        arm_margin: distance the measured arm is held from the URDF's limits [rad].
+        torque_fraction: share of the torque limits a stop of the arm may plan with.
+
+    Attributes: ``engaged`` (per joint: its reference is held back), ``stopping`` (the
+    measured arm is being stopped), ``stopped_for`` (the first joint that made it stop, or
+    None).
     """
 
-    def __init__(self, robot: Robot, decel: np.ndarray, dt_s: float, margin=LIMIT_MARGIN_RAD):
+    def __init__(
+        self,
+        robot: Robot,
+        decel: np.ndarray,
+        dt_s: float,
+        margin: float = LIMIT_MARGIN_RAD,
+        arm_decel: np.ndarray | None = None,
+        arm_margin: float = ARM_MARGIN_RAD,
+        torque_fraction: float = 0.8,
+    ) -> None:
+        self.robot, self.dt_s = robot, dt_s
         self.low, self.high = robot.q_min + margin, robot.q_max - margin
-        self.qd_max, self.decel, self.dt_s = robot.qd_max, np.asarray(decel, float), dt_s
+        self.arm_low, self.arm_high = robot.q_min + arm_margin, robot.q_max - arm_margin
+        self.qd_max, self.decel = robot.qd_max, np.asarray(decel, float)
+        self.arm_decel = self.decel if arm_decel is None else np.asarray(arm_decel, float)
+        self._budget = torque_fraction * robot.tau_max
+        self._floor = float(np.min(self.arm_decel / self.decel))
         self.reset()
 
     def reset(self) -> None:
         """No reference yet, no joint held back."""
         self._last: Reference | None = None
         self.engaged = np.zeros(len(self.low), dtype=bool)
+        self.stopping, self.stopped_for = False, None
+        self._braking = self.decel
 
-    def safe(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """Per joint: inside the limits and able to stop before them in time."""
-        stopped_at = q + qd * np.abs(qd) / (2.0 * self.decel)  # braking from now
-        return (np.minimum(q, stopped_at) >= self.low) & (np.maximum(q, stopped_at) <= self.high)
+    def safe(self, q: np.ndarray, qd: np.ndarray, decel=None, low=None, high=None) -> np.ndarray:
+        """Per joint: inside ``[low, high]`` (default: the references' limits) and able to
+        stop before them at ``decel`` (default: the references')."""
+        decel = self.decel if decel is None else decel
+        low = self.low if low is None else low
+        high = self.high if high is None else high
+        stopped_at = q + qd * np.abs(qd) / (2.0 * decel)  # braking from now
+        return (np.minimum(q, stopped_at) >= low) & (np.maximum(q, stopped_at) <= high)
 
-    def shape(self, ref: Reference) -> tuple[Reference, bool]:
-        """The reference to track, and whether it differs from ``ref``."""
+    def shape(self, ref: Reference, q=None, qd=None) -> tuple[Reference, bool]:
+        """The reference to track, and whether it differs from ``ref``; ``q``, ``qd``: the
+        measured joints, checked too when given."""
         last = self._last
         changed = not (np.abs(ref.qd) <= self.qd_max).all()
         if changed:
@@ -72,7 +146,14 @@ class LimitShield:
             outward = np.sign(last.q - 0.5 * (self.low + self.high))
             self.engaged &= ~(ok & (np.sign(ref.q - last.q) == -outward))
         self.engaged |= ~ok
+        stop = None if q is None else self._arm_stop(q, qd)
+        if stop is not None:
+            # The arm itself could not stop in time: every joint stops, from where it is.
+            self.engaged[:] = True
+            self._braking, self.stopping = stop, True
+            last = self._clipped_start(Reference(q, qd, ref.qdd), stop)
         if not self.engaged.any():
+            self._braking, self.stopping = self.decel, False
             self._last = ref
             return ref, changed
         start = last if last is not None else self._clipped_start(ref)
@@ -84,18 +165,53 @@ class LimitShield:
         self._last = Reference(q, qd, qdd)
         return self._last, True
 
-    def _clipped_start(self, ref: Reference) -> Reference:
-        """A first reference already unsafe: inside the limits, at a speed it can stop from."""
+    def _arm_stop(self, q, qd) -> np.ndarray | None:
+        """None where the measured arm can stop inside its limits; else the deceleration
+        per joint of a stop of every joint from here (:meth:`stop_deceleration`)."""
+        at_risk = ~self.safe(q, qd, self.arm_decel, self.arm_low, self.arm_high)
+        if not at_risk.any():
+            return None
+        here = self.stop_deceleration(q, qd, at_risk)
+        unsafe = ~self.safe(q, qd, here, self.arm_low, self.arm_high)
+        if not unsafe.any():
+            return None
+        if self.stopped_for is None:
+            self.stopped_for = int(np.argmax(unsafe))
+        return here
+
+    def stop_deceleration(self, q: np.ndarray, qd: np.ndarray, joints=None) -> np.ndarray:
+        """Per joint, the deceleration [rad/s²] of every joint braking at once from
+        ``(q, q̇)``, each against its own speed: ``λ · decel`` with the largest λ ≤ 1 for
+        which ``|h(q, q̇) − λ M(q) (sign(q̇) ∘ decel)| ≤ torque_fraction · τ_max`` for the
+        ``joints`` that must stop (a mask; default all) in this pose and at this speed
+        (``h``: gravity and the velocity terms), and at least the ``arm_decel`` guaranteed
+        everywhere."""
+        robot = self.robot
+        push = robot.mass_matrix(q) @ (np.sign(qd) * self.decel)
+        h = robot.inverse_dynamics(q, qd, np.zeros_like(q))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = np.where(push > 0, (self._budget + h) / push, (self._budget - h) / -push)
+        bound = np.where(np.abs(push) > 1e-9, bound, np.inf)
+        if joints is not None:
+            bound = np.where(joints, bound, np.inf)
+        scale = min(max(float(np.min(bound)), self._floor), 1.0)
+        return scale * self.decel
+
+    def _clipped_start(self, ref: Reference, decel=None) -> Reference:
+        """A reference already unsafe: inside the limits, at a speed it can stop from at
+        ``decel`` (default: the references')."""
+        decel = self.decel if decel is None else decel
         q = np.clip(ref.q, self.low, self.high)
         room = np.where(ref.qd > 0, self.high - q, q - self.low)
-        speed = np.minimum(np.abs(ref.qd), np.sqrt(2.0 * self.decel * np.maximum(room, 0.0)))
+        speed = np.minimum(np.abs(ref.qd), np.sqrt(2.0 * decel * np.maximum(room, 0.0)))
+        speed = np.minimum(speed, self.qd_max)
         return Reference(q, np.sign(ref.qd) * speed, ref.qdd)
 
     def _brake(self, last: Reference) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One period of braking from the last reference, stopping inside the limits."""
         dt = self.dt_s
         qd0 = last.qd
-        qd1 = np.sign(qd0) * np.maximum(np.abs(qd0) - self.decel * dt, 0.0)
+        qd1 = np.sign(qd0) * np.maximum(np.abs(qd0) - self._braking * dt, 0.0)
         q1 = last.q + 0.5 * (qd0 + qd1) * dt
         clipped = (q1 < self.low) | (q1 > self.high)
         q1 = np.clip(q1, self.low, self.high)
