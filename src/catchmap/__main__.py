@@ -55,7 +55,19 @@ def _add_demo(sub) -> None:
     demo.add_argument("--out", type=Path, default=Path("catchmap-demo"), help="output folder")
     demo.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
     demo.add_argument("--seed", type=int, default=0, help="seed of the throw")
+    _add_controller(demo)
     _add_vision(demo)
+
+
+def _add_controller(parser) -> None:
+    from catchmap.control.registry import CONTROLLERS
+
+    parser.add_argument(
+        "--controller",
+        choices=list(CONTROLLERS),
+        default="direct",
+        help="the catching controller (default: direct, the learned direct mapping)",
+    )
 
 
 def _add_eval(sub) -> None:
@@ -65,6 +77,7 @@ def _add_eval(sub) -> None:
     ev.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
     ev.add_argument("--throws", type=Path, help="throw file or folder instead of generated ones")
     _add_scenario(ev)
+    _add_controller(ev)
     ev.add_argument("--trace", type=Path, help="write each throw's simulated ball here (CSV)")
     ev.add_argument("--mapping", type=Path, help="mapping file (default: the shipped one)")
     ev.add_argument("--json", type=Path, help="write the summary and every throw's record here")
@@ -164,7 +177,14 @@ def _add_scene(sub) -> None:
 def _demo(args: argparse.Namespace) -> None:
     from catchmap.outputs.demo import run_demo
 
-    print(run_demo(args.out, profile=args.profile, seed=args.seed, vision=args.vision).summary())
+    result = run_demo(
+        args.out,
+        profile=args.profile,
+        seed=args.seed,
+        vision=args.vision,
+        controller=args.controller,
+    )
+    print(result.summary())
 
 
 def _eval_throws(args: argparse.Namespace) -> list:
@@ -280,6 +300,7 @@ def _campaign(args: argparse.Namespace, n: int, vision_config) -> dict:
         "seed": args.seed if generated else None,
         "n": n,
         "profile": args.profile,
+        "controller": args.controller,
         "mapping": mapping,
         "vision": args.vision,
         "vision_config": vars(vision_config) if args.vision != "ideal" else None,
@@ -345,11 +366,15 @@ def _eval(args: argparse.Namespace) -> None:
             backend=args.backend,
             address=args.address,
             stream=stream,
+            controller=args.controller,
         )
     except KeyboardInterrupt:
         raise CatchmapError(_interrupted(stream, len(throws))) from None
     source = args.throws or f"{args.scenario or 'paper'} family, seed {args.seed}"
-    print(f"profile {args.profile}, vision {args.vision}, {len(throws)} throws ({source})")
+    print(
+        f"controller {args.controller}, profile {args.profile}, vision {args.vision}, "
+        f"{len(throws)} throws ({source})"
+    )
     print(summary.table())
     if args.json is not None:
         _write_eval_json(args, summary, records, vision_config)
@@ -362,6 +387,7 @@ def _write_eval_json(args: argparse.Namespace, summary, records, vision_config) 
 
     doc = {
         **summary.as_dict(),
+        "controller": args.controller,
         "profile": args.profile,
         "scenario": None if args.throws else (args.scenario or "paper"),
         "vision": args.vision,

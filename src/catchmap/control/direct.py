@@ -234,8 +234,9 @@ class CatchController:
         self.t0_s = self._t_ball = time_s
         self.phase = "track"
 
-    def _mapping_cycle(self, ball, q, qd):
-        """The mapping at this ball state: (q_d, q̇_d, τ_d, s, ṡ), or None if it failed."""
+    def _mapping_cycle(self, time_s, ball, q, qd):
+        """The mapping at this ball state: (q_d, q̇_d, τ_d, s, the time to the catch [s] or
+        None while s does not rise), or None if it failed."""
         spec = self.mapping.spec
         if self.fast is not None:
             self.fast.cycle(ball.p, ball.v, ball.a)
@@ -245,7 +246,7 @@ class CatchController:
             fast = self.fast
             self._qdd_des = fast.qdd.copy()
             s = self.mapping.s(fast.q_map)
-            return fast.q, fast.qd, fast.tau, s, fast.qd_map[spec.elbow_slot]
+            return fast.q, fast.qd, fast.tau, s, _time_to(s, fast.qd_map[spec.elbow_slot])
         try:
             st = self.mapping.motion(self.alpha, ball.p, ball.v, ball.a, self._q_warm)
         except MappingError as exc:
@@ -254,13 +255,13 @@ class CatchController:
         self._q_warm = st.q_map
         self._qdd_des = st.qdd
         s = self.mapping.s(self._q_warm)
-        return st.q, st.qd, st.tau, s, st.qd_c[spec.elbow]
+        return st.q, st.qd, st.tau, s, _time_to(s, st.qd_c[spec.elbow])
 
     def _track(self, time_s, ball, q, qd):
-        cycle = self._mapping_cycle(ball, q, qd)
+        cycle = self._mapping_cycle(time_s, ball, q, qd)
         if cycle is None:
             return None
-        q_d, qd_d, tau_d, s, s_dot = cycle
+        q_d, qd_d, tau_d, s, time_to_catch = cycle
         self._t_ball = time_s
         demand = np.abs(tau_d) / self.robot.tau_max
         if not np.max(demand) <= self.config.decline_ratio:
@@ -274,8 +275,8 @@ class CatchController:
             return None
         self._last = (q_d.copy(), qd_d.copy(), tau_d.copy())
         # Close the hand at the predicted catch time less the fingers' closing time.
-        if s_dot > 0:
-            self.hand.close_if_due(time_s, -s / s_dot)
+        if time_to_catch is not None:
+            self.hand.close_if_due(time_s, time_to_catch)
         s_prev, self._s_prev = self._s_prev, s
         if s >= 0.0:
             self.t_catch_s = time_s
@@ -353,6 +354,11 @@ class CatchController:
         self.failure = why
         self._qdd_des = np.zeros(self.robot.nq)
         self._begin_brake(q, qd)
+
+
+def _time_to(s: float, s_dot: float) -> float | None:
+    """The time until s reaches 0 at its rate ṡ [s]; None where it does not rise."""
+    return -s / s_dot if s_dot > 0 else None
 
 
 class _Unguarded:

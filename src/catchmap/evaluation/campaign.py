@@ -300,6 +300,7 @@ def evaluate_many(
     backend: str = "process",
     address: str | None = None,
     stream: RecordStream | None = None,
+    controller: str = "direct",
 ) -> tuple[list[ThrowRecord], Summary]:
     """Run every throw (in parallel over ``workers``) and summarize.
 
@@ -312,6 +313,7 @@ def evaluate_many(
             actors, one rig each; a local Ray on loopback, or the cluster at ``address``).
         stream: write each finished throw there as it finishes; the throws it already
             holds are not run again.
+        controller: the controller's name (:mod:`catchmap.control.registry`).
 
     Returns:
         every throw's record, in order, and their summary (``seconds`` and the throughput
@@ -328,6 +330,7 @@ def evaluate_many(
         "vision": vision,
         "vision_config": vision_config,
         "estimator_config": estimator_config,
+        "controller_name": controller,
     }
     finished = stream.recorded(throws) if stream is not None else {}
     todo = [i for i in range(len(throws)) if i not in finished]

@@ -57,6 +57,7 @@ def build_rig(
     mapping_path=None,
     config=None,
     controller: Controller | None = None,
+    controller_name: str = "direct",
     vision: str = "ideal",
     vision_config=None,
     estimator_config=None,
@@ -69,20 +70,22 @@ def build_rig(
         learned: the learned mapping; else the one in ``mapping_path``; else the shipped one.
         config: settings of the default controller, the direct mapping's
             :class:`catchmap.control.direct.CatchController` (``hand=False``: no hand).
-        controller: another controller to run instead.
+        controller: another controller to run instead; else the one called
+            ``controller_name`` (:mod:`catchmap.control.registry`: ``direct``, ``direct0``,
+            ``predictive``, ``predict-once`` or a registered one).
         vision: ``ideal`` (the simulation's true ball state), ``stereo`` (cameras with
             rasterized discs, triangulation, the estimator) or ``rendered`` (the same from
             MuJoCo's rendered frames). vision_config, estimator_config: their settings.
         q_start: the arm's pose when a throw starts [rad] (the ready pose).
     """
-    from catchmap.control.direct import CatchController, ControllerConfig
+    from catchmap.control.registry import make_controller
     from catchmap.mapping.learned import load_default_mapping, load_mapping
 
     robot = Robot(profile)
     if learned is None:
         learned = load_mapping(mapping_path, robot) if mapping_path else load_default_mapping(robot)
     if controller is None:
-        controller = CatchController(robot, learned, config or ControllerConfig())
+        controller = make_controller(controller_name, robot, learned, config)
     sim = Simulation(profile, ball)
     if vision == "ideal":
         sensor = IdealVision(sim, ball)

@@ -31,11 +31,16 @@ class DemoResult:
 
 
 def run_demo(
-    out_dir: Path, profile: str = "highspeed", seed: int = 0, vision: str = "stereo"
+    out_dir: Path,
+    profile: str = "highspeed",
+    seed: int = 0,
+    vision: str = "stereo",
+    controller: str = "direct",
 ) -> DemoResult:
     """Throw 0 of ``seed`` against the catching controller; plots, frames and record.
 
-    ``vision``: what the controller sees (``ideal``, ``stereo`` or ``rendered``)."""
+    ``vision``: what the controller sees (``ideal``, ``stereo`` or ``rendered``);
+    ``controller``: which one catches (:mod:`catchmap.control.registry`)."""
     from catchmap.arm.robot import Robot
     from catchmap.ball.flight import flight_states
     from catchmap.ball.scenarios import generate_throws
@@ -49,7 +54,9 @@ def run_demo(
     start = time.perf_counter()
     out_dir = make_folder(out_dir)
     robot = Robot(profile)
-    rig = build_rig(profile, learned=load_default_mapping(robot), vision=vision)
+    rig = build_rig(
+        profile, learned=load_default_mapping(robot), vision=vision, controller_name=controller
+    )
     throw = generate_throws(1, seed=seed, robot=robot)[0]
     feasibility = catch_feasibility(rig.mapping, flight_states(throw))
     log = Log()
