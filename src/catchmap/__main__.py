@@ -8,7 +8,7 @@ from pathlib import Path
 
 from catchmap.arm.profiles import DEFAULT_PROFILE, PROFILES
 from catchmap.errors import CatchmapError
-from catchmap.files import make_folder, write_json
+from catchmap.files import make_folder, write_atomic, write_json
 from catchmap.perception.pipeline import VISION_MODES
 
 
@@ -21,6 +21,7 @@ def _parser() -> argparse.ArgumentParser:
     for add in (
         _add_demo,
         _add_eval,
+        _add_compare,
         _add_mocap,
         _add_throws,
         _add_learn,
@@ -72,14 +73,9 @@ def _add_controller(parser) -> None:
 
 def _add_eval(sub) -> None:
     ev = sub.add_parser("eval", help="Monte Carlo catching over generated or recorded throws")
-    ev.add_argument("--n", type=int, help="number of generated throws (default 100)")
-    ev.add_argument("--seed", type=int, default=2, help="seed of the generated throws")
-    ev.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
-    ev.add_argument("--throws", type=Path, help="throw file or folder instead of generated ones")
-    _add_scenario(ev)
+    _add_throw_source(ev)
     _add_controller(ev)
     ev.add_argument("--trace", type=Path, help="write each throw's simulated ball here (CSV)")
-    ev.add_argument("--mapping", type=Path, help="mapping file (default: the shipped one)")
     ev.add_argument("--json", type=Path, help="write the summary and every throw's record here")
     ev.add_argument(
         "--jsonl",
@@ -94,36 +90,82 @@ def _add_eval(sub) -> None:
         help="continue the campaign in --jsonl (or beside --json): skip the throws it "
         "holds; refused if it holds another campaign",
     )
-    ev.add_argument(
+    _add_run(ev)
+    _add_vision(ev)
+    _add_camera_flags(ev)
+
+
+def _add_compare(sub) -> None:
+    cmp = sub.add_parser(
+        "compare", help="the same throws through several controllers, side by side"
+    )
+    cmp.add_argument(
+        "--controllers",
+        default="direct,direct0,predictive,predict-once",
+        help="comma-separated controller names (default: direct,direct0,predictive,predict-once)",
+    )
+    _add_throw_source(cmp)
+    cmp.add_argument("--json", type=Path, help="write the comparison here (JSON)")
+    cmp.add_argument(
+        "--out",
+        type=Path,
+        help="folder for the table, the success plot and each controller's stream of "
+        "finished throws (<controller>.jsonl, kept if the run stops)",
+    )
+    cmp.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the streams in --out: skip the throws they hold",
+    )
+    _add_run(cmp)
+    _add_vision(cmp)
+    _add_camera_flags(cmp)
+
+
+def _add_throw_source(parser) -> None:
+    parser.add_argument("--n", type=int, help="number of generated throws (default 100)")
+    parser.add_argument("--seed", type=int, default=2, help="seed of the generated throws")
+    parser.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
+    parser.add_argument(
+        "--throws", type=Path, help="throw file or folder instead of generated ones"
+    )
+    _add_scenario(parser)
+    parser.add_argument("--mapping", type=Path, help="mapping file (default: the shipped one)")
+
+
+def _add_run(parser) -> None:
+    parser.add_argument(
         "--workers",
         type=int,
         default=0,
         help="processes or Ray actors (default: all cores, at most the cores; with "
         "--address: all the cluster's CPUs)",
     )
-    ev.add_argument(
+    parser.add_argument(
         "--backend",
         choices=("process", "ray"),  # catchmap.evaluation.campaign.BACKENDS, not imported here
         default="process",
         help="where throws run: local processes, or Ray actors holding one rig each "
         "(pip install 'catchmap[ray]')",
     )
-    ev.add_argument(
+    parser.add_argument(
         "--address",
         help="with --backend ray: the Ray cluster's address, HOST:6379 (default: start a "
         "local Ray on loopback)",
     )
-    _add_vision(ev)
-    ev.add_argument(
+
+
+def _add_camera_flags(parser) -> None:
+    parser.add_argument(
         "--pixel-noise", type=float, help="pixel intensity noise, fraction of full scale (0.05)"
     )
-    ev.add_argument("--latency", type=float, help="vision latency [s] (default 0.002)")
-    ev.add_argument("--fps", type=float, help="camera frame rate [Hz], 30-1000 (default 1000)")
-    ev.add_argument("--clutter", type=float, help="background clutter, fraction of full scale")
-    ev.add_argument(
+    parser.add_argument("--latency", type=float, help="vision latency [s] (default 0.002)")
+    parser.add_argument("--fps", type=float, help="camera frame rate [Hz], 30-1000 (default 1000)")
+    parser.add_argument("--clutter", type=float, help="background clutter, fraction of full scale")
+    parser.add_argument(
         "--distractor", action="store_true", help="a static ball-like blob in each camera"
     )
-    ev.add_argument("--frame-loss", type=float, help="probability of a lost frame (default 0)")
+    parser.add_argument("--frame-loss", type=float, help="probability of a lost frame (default 0)")
 
 
 def _add_mocap(sub) -> None:
@@ -399,6 +441,86 @@ def _write_eval_json(args: argparse.Namespace, summary, records, vision_config) 
     print(f"wrote {args.json}")
 
 
+def _compare_controllers(args: argparse.Namespace) -> list[str]:
+    from catchmap.control.registry import CONTROLLERS
+
+    names = [name.strip() for name in args.controllers.split(",") if name.strip()]
+    unknown = [name for name in names if name not in CONTROLLERS]
+    if unknown or len(set(names)) != len(names) or len(names) < 2:
+        raise CatchmapError(
+            f"--controllers must name at least two different controllers of "
+            f"{', '.join(CONTROLLERS)}, got {args.controllers!r}"
+        )
+    return names
+
+
+def _compare(args: argparse.Namespace) -> None:
+    from catchmap.evaluation.campaign import RecordStream
+    from catchmap.evaluation.compare import compare_controllers, plot_success
+
+    names = _compare_controllers(args)
+    _checked_backend(args)
+    vision_config = _vision_config(args)
+    workers = _checked_counts(args)
+    _check_writable(args.json, "--json")
+    _check_writable(args.out, "--out", folder=True)
+    if args.resume and args.out is None:
+        raise CatchmapError("--resume continues the streams in --out; give --out")
+    throws = _eval_throws(args)
+    streams = None
+    if args.out is not None:
+        make_folder(args.out)
+        streams = {
+            name: RecordStream(
+                args.out / f"{name}.jsonl",
+                _campaign(
+                    argparse.Namespace(**{**vars(args), "controller": name}),
+                    len(throws),
+                    vision_config,
+                ),
+                args.resume,
+            )
+            for name in names
+        }
+    try:
+        comparison = compare_controllers(
+            throws,
+            names,
+            args.profile,
+            args.mapping,
+            workers,
+            progress=True,
+            vision=args.vision,
+            vision_config=vision_config,
+            backend=args.backend,
+            address=args.address,
+            streams=streams,
+        )
+    except KeyboardInterrupt:
+        kept = "nothing was kept" if streams is None else f"finished throws are in {args.out}"
+        raise CatchmapError(f"interrupted: {kept}; rerun with --out and --resume") from None
+    source = args.throws or f"{args.scenario or 'paper'} family, seed {args.seed}"
+    title = f"{source}: {len(throws)} throws, vision {args.vision}"
+    table = f"{title}\n\n{comparison.table()}"
+    print(table)
+    if args.out is not None:
+        write_atomic(args.out / "table.txt", (table + "\n").encode())
+        plot_success(comparison, args.out / "success.png", title)
+        print(f"wrote {args.out / 'table.txt'}, {args.out / 'success.png'}")
+    if args.json is not None:
+        from catchmap.evaluation.record import json_ready
+
+        doc = {
+            **comparison.as_dict(),
+            "profile": args.profile,
+            "scenario": None if args.throws else (args.scenario or "paper"),
+            "vision": args.vision,
+            "vision_config": vars(vision_config) if args.vision != "ideal" else None,
+        }
+        write_json(args.json, json_ready(doc))
+        print(f"wrote {args.json}")
+
+
 def _mocap(args: argparse.Namespace) -> None:
     """Flights of recordings, written to --out/raw and --out/placed, each folder replaced
     whole: a rerun leaves no stale flight, and a refusal writes nothing."""
@@ -557,6 +679,7 @@ def main(argv: list[str] | None = None) -> int:
     handlers = {
         "demo": _demo,
         "eval": _eval,
+        "compare": _compare,
         "throws": _throws,
         "mocap": _mocap,
         "learn": _learn,

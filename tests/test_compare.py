@@ -1,0 +1,81 @@
+"""`catchmap compare`: identical throws through several controllers, paired statistics, the
+same records as `eval` gives, and refusals in one line."""
+
+import json
+from dataclasses import replace
+
+import pytest
+
+from catchmap.__main__ import main
+from catchmap.evaluation.compare import Comparison, mcnemar_exact
+from catchmap.evaluation.record import ThrowRecord
+from catchmap.evaluation.stats import summarize
+
+
+def test_the_exact_mcnemar_test():
+    assert mcnemar_exact(0, 0) == 1.0
+    assert mcnemar_exact(3, 3) == 1.0
+    assert mcnemar_exact(0, 6) == pytest.approx(2 / 64)  # both tails of 6 heads in 6
+    assert mcnemar_exact(1, 9) == pytest.approx(2 * 11 / 1024)
+    assert mcnemar_exact(9, 1) == mcnemar_exact(1, 9)
+
+
+def test_paired_counts_are_throw_by_throw():
+    base = ThrowRecord.failed("t", 4, "missed")
+    a = [replace(base, name=f"t{k}", success=k < 6) for k in range(10)]  # 0-5 caught
+    b = [replace(base, name=f"t{k}", success=k >= 4) for k in range(10)]  # 4-9 caught
+    comparison = Comparison({"a": a, "b": b}, {"a": summarize(a, 1.0), "b": summarize(b, 1.0)})
+    pair = comparison.paired()["a vs b"]
+    assert (pair["only_a"], pair["only_b"], pair["both"], pair["neither"]) == (4, 4, 2, 0)
+    assert pair["mcnemar_p"] == 1.0
+    assert "only a:    4" in comparison.table()
+
+
+def test_direct_gives_the_same_records_through_compare_as_through_eval(tmp_path, capsys):
+    args = ["--n", "3", "--seed", "9", "--vision", "ideal", "--workers", "1"]
+    out = tmp_path / "cmp"
+    assert (
+        main(
+            [
+                "compare",
+                "--controllers",
+                "direct,direct0",
+                *args,
+                "--out",
+                str(out),
+                "--json",
+                str(tmp_path / "c.json"),
+            ]
+        )
+        == 0
+    )
+    doc = json.loads((tmp_path / "c.json").read_text())
+    assert set(doc["controllers"]) == {"direct", "direct0"} and "direct vs direct0" in doc["paired"]
+    assert (out / "success.png").stat().st_size > 0 and (out / "table.txt").exists()
+    assert {p.name for p in out.glob("*.jsonl")} == {"direct.jsonl", "direct0.jsonl"}
+    for name in ("direct", "direct0"):
+        assert main(["eval", "--controller", name, *args, "--json", str(tmp_path / "e.json")]) == 0
+        evaluated = json.loads((tmp_path / "e.json").read_text())["throws"]
+        compared = [throw[name] for throw in doc["throws"]]
+        assert compared == evaluated, name
+    # Each controller's summary is eval's too.
+    assert (
+        doc["controllers"]["direct0"]["success_rate"]
+        == json.loads((tmp_path / "e.json").read_text())["success_rate"]
+    )
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["--controllers", "direct"], "at least two different controllers"),
+        (["--controllers", "direct,direct"], "at least two different controllers"),
+        (["--controllers", "direct,warp"], "at least two different controllers"),
+        (["--resume"], "--resume continues the streams in --out"),
+        (["--vision", "ideal", "--fps", "100"], "mean nothing with --vision ideal"),
+    ],
+)
+def test_compare_refuses_in_one_line(argv, says, capsys):
+    assert main(["compare", "--n", "2", *argv]) == 1
+    err = capsys.readouterr().err.strip()
+    assert says in err and "\n" not in err
