@@ -162,3 +162,8 @@ def test_the_readme_controller_example_runs_through_the_protocol():
     record = namespace["record"]
     assert not record.success and record.reason == "missed"
     assert np.isnan(record.t_catch_s)
+    summaries = namespace["comparison"].summaries
+    assert summaries["freeze"].success_rate == 0.0 and summaries["direct"].success_rate == 1.0
+    from catchmap.control.registry import CONTROLLERS
+
+    del CONTROLLERS["freeze"]

@@ -455,8 +455,7 @@ def _compare_controllers(args: argparse.Namespace) -> list[str]:
 
 
 def _compare(args: argparse.Namespace) -> None:
-    from catchmap.evaluation.campaign import RecordStream
-    from catchmap.evaluation.compare import compare_controllers, plot_success
+    from catchmap.evaluation.compare import compare_controllers
 
     names = _compare_controllers(args)
     _checked_backend(args)
@@ -467,21 +466,7 @@ def _compare(args: argparse.Namespace) -> None:
     if args.resume and args.out is None:
         raise CatchmapError("--resume continues the streams in --out; give --out")
     throws = _eval_throws(args)
-    streams = None
-    if args.out is not None:
-        make_folder(args.out)
-        streams = {
-            name: RecordStream(
-                args.out / f"{name}.jsonl",
-                _campaign(
-                    argparse.Namespace(**{**vars(args), "controller": name}),
-                    len(throws),
-                    vision_config,
-                ),
-                args.resume,
-            )
-            for name in names
-        }
+    streams = _compare_streams(args, names, len(throws), vision_config)
     try:
         comparison = compare_controllers(
             throws,
@@ -500,7 +485,32 @@ def _compare(args: argparse.Namespace) -> None:
         kept = "nothing was kept" if streams is None else f"finished throws are in {args.out}"
         raise CatchmapError(f"interrupted: {kept}; rerun with --out and --resume") from None
     source = args.throws or f"{args.scenario or 'paper'} family, seed {args.seed}"
-    title = f"{source}: {len(throws)} throws, vision {args.vision}"
+    _write_comparison(
+        args, comparison, f"{source}: {len(throws)} throws, vision {args.vision}", vision_config
+    )
+
+
+def _compare_streams(args: argparse.Namespace, names: list[str], n: int, vision_config):
+    """Per controller, the stream of its finished throws in --out (None without --out)."""
+    from catchmap.evaluation.campaign import RecordStream
+
+    if args.out is None:
+        return None
+    make_folder(args.out)
+    return {
+        name: RecordStream(
+            args.out / f"{name}.jsonl",
+            _campaign(argparse.Namespace(**{**vars(args), "controller": name}), n, vision_config),
+            args.resume,
+        )
+        for name in names
+    }
+
+
+def _write_comparison(args: argparse.Namespace, comparison, title: str, vision_config) -> None:
+    from catchmap.evaluation.compare import plot_success
+    from catchmap.evaluation.record import json_ready
+
     table = f"{title}\n\n{comparison.table()}"
     print(table)
     if args.out is not None:
@@ -508,8 +518,6 @@ def _compare(args: argparse.Namespace) -> None:
         plot_success(comparison, args.out / "success.png", title)
         print(f"wrote {args.out / 'table.txt'}, {args.out / 'success.png'}")
     if args.json is not None:
-        from catchmap.evaluation.record import json_ready
-
         doc = {
             **comparison.as_dict(),
             "profile": args.profile,
