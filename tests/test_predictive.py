@@ -127,6 +127,25 @@ def test_a_re_plan_follows_a_deflection_and_the_once_plan_does_not():
     np.testing.assert_allclose(end, target, atol=1e-9)
 
 
+def test_through_a_short_gap_in_the_ball_the_arm_goes_on_along_its_plan():
+    controller = PredictiveController(ROBOT, LEARNED)
+    throw = generate_throws(1, seed=3)[0]
+    states = flight_states(throw)
+    controller.reset()
+    q, qd = Q_READY.copy(), np.zeros(4)
+    refs = []
+    for k in range(80):
+        seen = not 50 <= k < 70  # 20 ms without a ball, less than lost_ball_s
+        ball = BallState(states.t_s[k], states.p[k], states.v[k], states.a[k]) if seen else None
+        command = controller.step(k * 1e-3, ball, JointState(q, qd))
+        if not seen:
+            np.testing.assert_allclose(command.q_des, controller._sample(k * 1e-3)[0], atol=1e-12)
+        refs.append(command.q_des)
+        q, qd = command.q_des, command.qd_des
+    assert command.phase == "track" and not command.failure
+    assert np.linalg.norm(refs[69] - refs[50]) > 1e-3, "the reference moved through the gap"
+
+
 def test_controllers_are_chosen_by_name():
     assert {"direct", "direct0", "predictive", "predict-once"} <= set(CONTROLLERS)
     for name in CONTROLLERS:

@@ -266,6 +266,15 @@ class PredictiveController(CatchController):
         qd_target = self.mapping.full(qd_map, nominal=False)
         return q_target, np.clip(qd_target, -self.robot.qd_max, self.robot.qd_max)
 
+    def _step(self, time_s, ball, q, qd):
+        if self.phase == "track" and (ball is None or not ball.valid):
+            # No new ball this cycle: the plan is a function of time, so the arm goes on
+            # along it (the direct mapping keeps its last reference instead).
+            q_d, qd_d, qdd_d = ref = self._sample(time_s)
+            self._qdd_des = qdd_d
+            self._last = (q_d, qd_d, self.robot.inverse_dynamics(*ref))
+        return super()._step(time_s, ball, q, qd)
+
     def _mapping_cycle(self, time_s, ball, q, qd):
         """This cycle's reference on the plan (re-planned when due): (q_d, q̇_d, τ_d, s,
         time to the predicted catch), or None where it failed."""
