@@ -86,9 +86,10 @@ class LimitShield:
             deceleration per joint [rad/s²], shape (m,), that references plan their stops
             with (:func:`braking_deceleration`). dt_s: the control period [s]. margin:
             distance references keep from the URDF's limits [rad].
-        arm_decel: a deceleration the measured arm has whatever its state, with every joint
-            braking [rad/s²] (:func:`coupled_deceleration`; default ``decel``): where the
-            arm can stop inside its limits at it, no closer look is needed.
+        arm_decel: a deceleration the measured arm has in every pose with every joint
+            braking, the velocity terms aside [rad/s²] (:func:`coupled_deceleration`;
+            default ``decel``): where the arm can stop inside its limits at it, no closer
+            look is needed.
         arm_margin: distance the measured arm is held from the URDF's limits [rad].
         torque_fraction: share of the torque limits a stop of the arm may plan with.
 
