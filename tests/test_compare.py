@@ -52,6 +52,7 @@ def test_direct_gives_the_same_records_through_compare_as_through_eval(tmp_path,
     doc = json.loads((tmp_path / "c.json").read_text())
     assert set(doc["controllers"]) == {"direct", "direct0"} and "direct vs direct0" in doc["paired"]
     assert (out / "success.png").stat().st_size > 0 and (out / "table.txt").exists()
+    assert (out / "torque.png").stat().st_size > 0
     assert {p.name for p in out.glob("*.jsonl")} == {"direct.jsonl", "direct0.jsonl"}
     for name in ("direct", "direct0"):
         assert main(["eval", "--controller", name, *args, "--json", str(tmp_path / "e.json")]) == 0

@@ -508,7 +508,7 @@ def _compare_streams(args: argparse.Namespace, names: list[str], n: int, vision_
 
 
 def _write_comparison(args: argparse.Namespace, comparison, title: str, vision_config) -> None:
-    from catchmap.evaluation.compare import plot_success
+    from catchmap.evaluation.compare import plot_success, plot_torque
     from catchmap.evaluation.record import json_ready
 
     table = f"{title}\n\n{comparison.table()}"
@@ -516,7 +516,8 @@ def _write_comparison(args: argparse.Namespace, comparison, title: str, vision_c
     if args.out is not None:
         write_atomic(args.out / "table.txt", (table + "\n").encode())
         plot_success(comparison, args.out / "success.png", title)
-        print(f"wrote {args.out / 'table.txt'}, {args.out / 'success.png'}")
+        plot_torque(comparison, args.out / "torque.png", title)
+        print(f"wrote {args.out / 'table.txt'}, success.png and torque.png there")
     if args.json is not None:
         doc = {
             **comparison.as_dict(),

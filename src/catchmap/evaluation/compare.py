@@ -161,14 +161,54 @@ def compare_controllers(
     return Comparison(records, summaries)
 
 
-def plot_success(comparison: Comparison, path: Path, title: str) -> None:
-    """Success per controller with its 95% interval, as a PNG."""
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _save(fig, path: Path) -> None:
+    import io
+
     from catchmap.files import write_atomic
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    fig.clear()
+    write_atomic(path, buffer.getvalue())
+
+
+def plot_torque(comparison: Comparison, path: Path, title: str) -> None:
+    """Torque use as a PNG: per joint and controller, the median over the throws of the
+    peak |τ|/τ_max, with the 95th percentile as the whisker's top."""
+    plt = _pyplot()
+    names = list(comparison.records)
+    fig, ax = plt.subplots(figsize=(7.5, 3.6), dpi=120)
+    width = 0.8 / len(names)
+    for k, name in enumerate(names):
+        peaks = np.array([r.peak_tau_ratio for r in comparison.records[name]], dtype=float)
+        peaks = peaks[np.all(np.isfinite(peaks), axis=1)]
+        if not len(peaks):
+            continue
+        median, p95 = np.median(peaks, axis=0), np.percentile(peaks, 95, axis=0)
+        x = np.arange(peaks.shape[1]) + (k - (len(names) - 1) / 2) * width
+        ax.bar(x, median, width, label=name, yerr=[np.zeros_like(median), p95 - median], capsize=3)
+    ax.set_xticks(np.arange(peaks.shape[1]), [f"J{j + 1}" for j in range(peaks.shape[1])])
+    ax.set_ylim(0, 1.15)
+    ax.set_ylabel("peak |tau| / tau_max (median, p95)")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+
+
+def plot_success(comparison: Comparison, path: Path, title: str) -> None:
+    """Success per controller with its 95% interval, as a PNG."""
+    plt = _pyplot()
 
     names = list(comparison.summaries)
     rates = [comparison.summaries[n].success_rate for n in names]
@@ -189,9 +229,5 @@ def plot_success(comparison: Comparison, path: Path, title: str) -> None:
     ax.set_ylabel("caught [%] (95% CI)")
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
-    import io
-
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
+    _save(fig, path)
     plt.close(fig)
-    write_atomic(path, buffer.getvalue())
