@@ -113,20 +113,27 @@ class _Accel:
 def _rk4_one(p: list, v: list, n: int, substeps: int, h: float, accel: _Accel):
     """:func:`integrate_flight` of one ball on floats, operation for operation the same."""
     ps, vs = [p], [v]
-    hh, h6 = 0.5 * h, h / 6.0
     for _ in range(n):
         for _ in range(substeps):
-            a1 = accel(*v)
-            v2 = [v[i] + hh * a1[i] for i in range(3)]
-            a2 = accel(*v2)
-            v3 = [v[i] + hh * a2[i] for i in range(3)]
-            a3 = accel(*v3)
-            v4 = [v[i] + h * a3[i] for i in range(3)]
-            a4 = accel(*v4)
-            p = [p[i] + h6 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]) for i in range(3)]
-            v = [v[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]) for i in range(3)]
+            p, v = rk4_step(p, v, h, accel)
         ps.append(p), vs.append(v)
     return np.array(ps), np.array(vs)
+
+
+def rk4_step(p: list, v: list, h: float, accel: _Accel) -> tuple[list, list]:
+    """One classical RK4 step of length ``h`` [s] of one ball's flight on floats: the new
+    (position [m], velocity [m/s]), three floats each."""
+    hh, h6 = 0.5 * h, h / 6.0
+    a1 = accel(*v)
+    v2 = [v[i] + hh * a1[i] for i in range(3)]
+    a2 = accel(*v2)
+    v3 = [v[i] + hh * a2[i] for i in range(3)]
+    a3 = accel(*v3)
+    v4 = [v[i] + h * a3[i] for i in range(3)]
+    a4 = accel(*v4)
+    p = [p[i] + h6 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]) for i in range(3)]
+    v = [v[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]) for i in range(3)]
+    return p, v
 
 
 def _hermite(p0, v0, p1, v1, h, u):

@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from catchmap.arm.robot import Q_READY, Robot
-from catchmap.ball.flight import _Accel, _hermite
+from catchmap.ball.flight import _Accel, _hermite, rk4_step
 from catchmap.ball.params import DEFAULT_BALL, BallParams
 from catchmap.control.direct import CatchController, ControllerConfig
 from catchmap.errors import InvalidParameter, MappingError
@@ -83,17 +83,9 @@ def predict_crossing(
     pos, vel = [float(x) for x in p], [float(x) for x in v]
     if dist2(pos) <= r2:
         return None
-    h, hh, h6 = step_s, 0.5 * step_s, step_s / 6.0
+    h = step_s
     for k in range(int(horizon_s / step_s)):
-        a1 = accel(*vel)
-        v2 = [vel[i] + hh * a1[i] for i in range(3)]
-        a2 = accel(*v2)
-        v3 = [vel[i] + hh * a2[i] for i in range(3)]
-        a3 = accel(*v3)
-        v4 = [vel[i] + h * a3[i] for i in range(3)]
-        a4 = accel(*v4)
-        p1 = [pos[i] + h6 * (vel[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]) for i in range(3)]
-        v1 = [vel[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]) for i in range(3)]
+        p1, v1 = rk4_step(pos, vel, h, accel)
         if dist2(p1) <= r2:
             u, pu, vu = _entry(np.array(pos), np.array(vel), np.array(p1), np.array(v1), h, c, r2)
             return Crossing(t_s + (k + u) * h, pu, vu)

@@ -177,7 +177,7 @@ def _save(fig, path: Path) -> None:
 
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png")
-    fig.clear()
+    _pyplot().close(fig)
     write_atomic(path, buffer.getvalue())
 
 
@@ -203,7 +203,6 @@ def plot_torque(comparison: Comparison, path: Path, title: str) -> None:
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     _save(fig, path)
-    plt.close(fig)
 
 
 def plot_success(comparison: Comparison, path: Path, title: str) -> None:
@@ -230,4 +229,3 @@ def plot_success(comparison: Comparison, path: Path, title: str) -> None:
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
     _save(fig, path)
-    plt.close(fig)
