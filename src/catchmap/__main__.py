@@ -117,6 +117,18 @@ def _add_compare(sub) -> None:
         action="store_true",
         help="continue the streams in --out: skip the throws they hold",
     )
+    study = cmp.add_mutually_exclusive_group()
+    study.add_argument(
+        "--families",
+        help="comma-separated families, or 'all': each family's throws through every "
+        "controller, in one card (card.md, families.png in --out)",
+    )
+    study.add_argument(
+        "--sweep",
+        help="AXIS=V1,V2,...: the same throws at each value of fps (camera rate [Hz]), "
+        "latency (vision latency [s]) or distance (the late family first seen D m from "
+        "the shoulder); one curve per controller (sweep-AXIS.png in --out)",
+    )
     _add_run(cmp)
     _add_vision(cmp)
     _add_camera_flags(cmp)
@@ -336,7 +348,7 @@ def _campaign(args: argparse.Namespace, n: int, vision_config) -> dict:
     if args.mapping is not None:
         digest = hashlib.sha256(args.mapping.read_bytes()).hexdigest()
         mapping = {"path": str(args.mapping), "sha256": digest}
-    return {
+    campaign = {
         "throws": None if generated else str(args.throws),
         "scenario": (args.scenario or "paper") if generated else None,
         "seed": args.seed if generated else None,
@@ -347,6 +359,10 @@ def _campaign(args: argparse.Namespace, n: int, vision_config) -> dict:
         "vision": args.vision,
         "vision_config": vars(vision_config) if args.vision != "ideal" else None,
     }
+    point = getattr(args, "point", None)
+    if point is not None and point[0] == "distance":
+        campaign["first_seen_m"] = point[1]
+    return campaign
 
 
 def _eval_stream(args: argparse.Namespace, n: int, vision_config):
@@ -455,20 +471,37 @@ def _compare_controllers(args: argparse.Namespace) -> list[str]:
 
 
 def _compare(args: argparse.Namespace) -> None:
-    from catchmap.evaluation.compare import compare_controllers
-
     names = _compare_controllers(args)
     _checked_backend(args)
-    vision_config = _vision_config(args)
+    points = _study_points(args)
+    vision_configs = [_vision_config(point) for point in points]
     workers = _checked_counts(args)
     _check_writable(args.json, "--json")
     _check_writable(args.out, "--out", folder=True)
     if args.resume and args.out is None:
         raise CatchmapError("--resume continues the streams in --out; give --out")
-    throws = _eval_throws(args)
-    streams = _compare_streams(args, names, len(throws), vision_config)
+    if args.mapping is not None:
+        from catchmap.arm.robot import Robot
+        from catchmap.mapping.learned import load_mapping
+
+        load_mapping(args.mapping, Robot(args.profile))  # refuse a wrong file before any run
+    if len(points) == 1:
+        throws = _eval_throws(args)
+        comparison = _run_comparison(args, names, throws, vision_configs[0], workers, args.out)
+        source = args.throws or f"{args.scenario or 'paper'} family, seed {args.seed}"
+        title = f"{source}: {len(throws)} throws, vision {args.vision}"
+        _write_comparison(args, comparison, title, vision_configs[0])
+        return
+    _compare_study(args, names, points, vision_configs, workers)
+
+
+def _run_comparison(args, names, throws, vision_config, workers, out):
+    """The throws through each of ``names``, streamed to ``out`` (None: not kept)."""
+    from catchmap.evaluation.compare import compare_controllers
+
+    streams = _compare_streams(args, names, len(throws), vision_config, out)
     try:
-        comparison = compare_controllers(
+        return compare_controllers(
             throws,
             names,
             args.profile,
@@ -482,24 +515,116 @@ def _compare(args: argparse.Namespace) -> None:
             streams=streams,
         )
     except KeyboardInterrupt:
-        kept = "nothing was kept" if streams is None else f"finished throws are in {args.out}"
+        kept = "nothing was kept" if streams is None else f"finished throws are in {out}"
         raise CatchmapError(f"interrupted: {kept}; rerun with --out and --resume") from None
-    source = args.throws or f"{args.scenario or 'paper'} family, seed {args.seed}"
-    _write_comparison(
-        args, comparison, f"{source}: {len(throws)} throws, vision {args.vision}", vision_config
-    )
 
 
-def _compare_streams(args: argparse.Namespace, names: list[str], n: int, vision_config):
-    """Per controller, the stream of its finished throws in --out (None without --out)."""
+def _study_points(args: argparse.Namespace) -> list[argparse.Namespace]:
+    """The compare's points: ``args`` itself, or one copy per family of --families or per
+    value of --sweep (``point_value`` set), each checked before anything runs."""
+    from catchmap.ball.scenarios import SCENARIOS
+    from catchmap.evaluation.study import parse_sweep
+
+    if args.families is None and args.sweep is None:
+        return [args]
+    if args.throws is not None:
+        raise CatchmapError("--families and --sweep generate their throws; drop --throws")
+    if args.families is not None:
+        if args.scenario is not None:
+            raise CatchmapError("--families names the families; drop --scenario")
+        given = [f.strip() for f in args.families.split(",") if f.strip()]
+        families = list(SCENARIOS) if given == ["all"] else given
+        unknown = [f for f in families if f not in SCENARIOS]
+        if unknown or not families or len(set(families)) != len(families):
+            raise CatchmapError(
+                f"--families must name different families of {', '.join(SCENARIOS)} "
+                f"(or all), got {args.families!r}"
+            )
+        return [_point(args, "family", f, scenario=f) for f in families]
+    axis, values = parse_sweep(args.sweep)
+    if axis in ("fps", "latency"):
+        if args.vision == "ideal":
+            raise CatchmapError(
+                f"--sweep {axis} sets the cameras; it means nothing with --vision ideal"
+            )
+        if getattr(args, axis) is not None:
+            raise CatchmapError(f"--sweep {axis} sets --{axis} at each point; drop --{axis}")
+        return [_point(args, axis, v, **{axis: v}) for v in values]
+    if args.scenario not in (None, "late"):
+        raise CatchmapError("--sweep distance sweeps the late family; drop --scenario")
+    return [_point(args, axis, v, scenario="late") for v in values]
+
+
+def _point(args: argparse.Namespace, axis: str, value, **changes) -> argparse.Namespace:
+    return argparse.Namespace(**{**vars(args), **changes, "point": (axis, value)})
+
+
+def _point_throws(point: argparse.Namespace) -> list:
+    """A point's throws: its family's, or the late family first seen at the swept
+    distance (exactly that far from the shoulder)."""
+    from dataclasses import replace
+
+    from catchmap.ball.scenarios import SCENARIOS, generate_throws
+
+    axis, value = point.point
+    if axis != "distance":
+        return _eval_throws(point)
+    n = 100 if point.n is None else point.n
+    if n < 1 or point.seed < 0:
+        raise CatchmapError(f"--n must be at least 1 and --seed at least 0, got {n}, {point.seed}")
+    late = replace(SCENARIOS["late"], visible_within_m=(value, value))
+    return generate_throws(n, seed=point.seed, scenario=late)
+
+
+def _compare_study(args, names, points, vision_configs, workers) -> None:
+    """Each point's comparison (its table, plots and streams in --out/<point>), then the
+    study: card.md or sweep-AXIS.md, its plot, and --json."""
+    from catchmap.evaluation.record import json_ready
+    from catchmap.evaluation.study import Study, plot_study, point_label
+
+    comparisons = []
+    for point, vision_config in zip(points, vision_configs, strict=True):
+        axis, value = point.point
+        label = point_label(axis, value)
+        print(f"== {label}", flush=True)
+        folder = None if args.out is None else args.out / label
+        throws = _point_throws(point)
+        comparison = _run_comparison(point, names, throws, vision_config, workers, folder)
+        title = f"{label}: {len(throws)} throws, seed {args.seed}, vision {args.vision}"
+        _write_comparison(
+            argparse.Namespace(**{**vars(point), "out": folder, "json": None}),
+            comparison,
+            title,
+            vision_config,
+        )
+        comparisons.append(comparison)
+    axis = points[0].point[0]
+    study = Study(axis, [p.point[1] for p in points], comparisons)
+    stem = "card" if axis == "family" else f"sweep-{axis}"
+    n = len(comparisons[0].records[names[0]])
+    title = f"{n} throws per point, seed {args.seed}, vision {args.vision}"
+    card = study.card()
+    print(f"\n{card}")
+    if args.out is not None:
+        write_atomic(args.out / f"{stem}.md", (card + "\n").encode())
+        plot_study(study, args.out / ("families.png" if axis == "family" else f"{stem}.png"), title)
+        print(f"wrote {args.out / (stem + '.md')} and its plot there")
+    if args.json is not None:
+        doc = {**study.as_dict(), "profile": args.profile, "seed": args.seed, "vision": args.vision}
+        write_json(args.json, json_ready(doc))
+        print(f"wrote {args.json}")
+
+
+def _compare_streams(args, names: list[str], n: int, vision_config, out):
+    """Per controller, the stream of its finished throws in ``out`` (None: not kept)."""
     from catchmap.evaluation.campaign import RecordStream
 
-    if args.out is None:
+    if out is None:
         return None
-    make_folder(args.out)
+    make_folder(out)
     return {
         name: RecordStream(
-            args.out / f"{name}.jsonl",
+            out / f"{name}.jsonl",
             _campaign(argparse.Namespace(**{**vars(args), "controller": name}), n, vision_config),
             args.resume,
         )

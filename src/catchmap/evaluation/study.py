@@ -1,0 +1,159 @@
+"""Comparisons at several points: every family (the benchmark card), or one setting swept
+(camera rate, latency, the distance a ball is first seen at) — ``catchmap compare
+--families`` and ``--sweep``.
+
+Each point is a whole :class:`~catchmap.evaluation.compare.Comparison`: the same throws
+through every controller. Across the points of a sweep the throws are the same flights too
+(same seed); only the setting differs, so a curve shows what that setting does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from catchmap.errors import CatchmapError
+from catchmap.evaluation.compare import Comparison, _pyplot, _save
+
+# What `--sweep AXIS=...` can sweep: (unit of the values given, label of the plot's axis,
+# low, high). fps and latency are the cameras' (VisionConfig.rate_hz, latency_s); distance
+# is the `late` family's distance to the shoulder at which the ball is first seen.
+SWEEPS: dict[str, tuple[str, str, float, float]] = {
+    "fps": ("Hz", "camera frame rate [Hz]", 30.0, 1000.0),
+    "latency": ("s", "vision latency [ms]", 0.0, 0.5),
+    "distance": ("m", "first seen at, from the shoulder [m] (late family)", 0.5, 3.0),
+}
+
+
+def parse_sweep(text: str) -> tuple[str, list[float]]:
+    """``"AXIS=V1,V2,..."`` → (axis, values); a malformed one is a one-line error."""
+    axis, _, values = text.partition("=")
+    axis = axis.strip()
+    if axis not in SWEEPS or not values.strip():
+        raise CatchmapError(
+            f"--sweep must be AXIS=V1,V2,... with AXIS one of {', '.join(SWEEPS)}, got {text!r}"
+        )
+    unit, _, low, high = SWEEPS[axis]
+    try:
+        numbers = [float(v) for v in values.split(",") if v.strip()]
+    except ValueError:
+        raise CatchmapError(
+            f"--sweep {axis}: values must be numbers [{unit}], got {values!r}"
+        ) from None
+    bad = [v for v in numbers if not (math.isfinite(v) and low <= v <= high)]
+    if bad or len(numbers) < 2 or len(set(numbers)) != len(numbers):
+        raise CatchmapError(
+            f"--sweep {axis}: give at least two different values in [{low:g}, {high:g}] "
+            f"{unit}, got {values!r}"
+        )
+    return axis, numbers
+
+
+def point_label(axis: str, value) -> str:
+    """A point's name, also its folder in ``--out``: the family, or e.g. ``fps-250``."""
+    if axis == "family":
+        return str(value)
+    return f"{axis}-{value:g}"
+
+
+@dataclass(frozen=True)
+class Study:
+    """Comparisons at several points of one axis.
+
+    Attributes:
+        axis: ``"family"`` (the benchmark card) or a key of :data:`SWEEPS`.
+        values: the family names, or the swept values (in the units of :data:`SWEEPS`).
+        comparisons: one per value, in their order.
+    """
+
+    axis: str
+    values: list
+    comparisons: list[Comparison]
+
+    @property
+    def controllers(self) -> list[str]:
+        return list(self.comparisons[0].records)
+
+    def as_dict(self) -> dict:
+        """``{"axis": ..., "points": [{"value": v, "controllers": ..., "paired": ...,
+        "throws": ...}, ...]}``."""
+        points = [
+            {"value": value, **comparison.as_dict()}
+            for value, comparison in zip(self.values, self.comparisons, strict=True)
+        ]
+        return {"axis": self.axis, "points": points}
+
+    def card(self) -> str:
+        """A Markdown table: one row per point, one column per controller, each cell the
+        success with its 95% interval; below it, the paired counts against the first
+        controller with their exact McNemar p."""
+        names, first = self.controllers, self.controllers[0]
+        head = "family" if self.axis == "family" else f"{self.axis} [{SWEEPS[self.axis][0]}]"
+        rows = [f"| {head} | n | " + " | ".join(f"`{n}`" for n in names) + " |"]
+        rows.append("|---|---|" + "---|" * len(names))
+        for value, comparison in zip(self.values, self.comparisons, strict=True):
+            cells = []
+            for name in names:
+                s = comparison.summaries[name]
+                lo, hi = s.success_ci95
+                cells.append(f"{s.success_rate:.1%} ({lo:.1%}–{hi:.1%})")
+            n = len(comparison.records[first])
+            rows.append(f"| {_value(self.axis, value)} | {n} | " + " | ".join(cells) + " |")
+        rows += ["", f"Paired against `{first}` (caught only by it / only by the other, p):", ""]
+        for value, comparison in zip(self.values, self.comparisons, strict=True):
+            pairs = comparison.paired()
+            parts = []
+            for name in names[1:]:
+                d = pairs[f"{first} vs {name}"]
+                parts.append(
+                    f"`{name}` {d[f'only_{first}']}/{d[f'only_{name}']} (p = {d['mcnemar_p']:.2g})"
+                )
+            rows.append(f"- {_value(self.axis, value)}: " + "; ".join(parts))
+        return "\n".join(rows)
+
+
+def _value(axis: str, value) -> str:
+    return str(value) if axis == "family" else f"{value:g}"
+
+
+def plot_study(study: Study, path: Path, title: str) -> None:
+    """Success per point and controller with 95% intervals, as a PNG: grouped bars per
+    family, or one curve per controller against the swept setting."""
+    plt = _pyplot()
+    names = study.controllers
+    fig, ax = plt.subplots(figsize=(8.0, 3.8), dpi=120)
+    for k, name in enumerate(names):
+        rates = np.array([100 * c.summaries[name].success_rate for c in study.comparisons])
+        ci = np.array([c.summaries[name].success_ci95 for c in study.comparisons]) * 100
+        err = [np.maximum(rates - ci[:, 0], 0), np.maximum(ci[:, 1] - rates, 0)]
+        if study.axis == "family":
+            width = 0.8 / len(names)
+            x = np.arange(len(study.values)) + (k - (len(names) - 1) / 2) * width
+            ax.bar(x, rates, width, yerr=err, capsize=2, label=name)
+        else:
+            x = np.array(study.values, dtype=float) * (1e3 if study.axis == "latency" else 1)
+            dodge = (k - (len(names) - 1) / 2) * 0.012  # so the intervals do not hide
+            if study.axis == "fps":
+                x = x * np.exp(dodge * np.log(x.max() / x.min()))
+            else:
+                x = x + dodge * (x.max() - x.min())
+            ax.errorbar(x, rates, yerr=err, marker="o", capsize=3, label=name)
+    if study.axis == "family":
+        ax.set_xticks(np.arange(len(study.values)), study.values)
+    else:
+        ax.set_xlabel(SWEEPS[study.axis][1])
+        if study.axis == "fps":
+            ax.set_xscale("log")
+            ax.minorticks_off()
+            ax.set_xticks(study.values, [f"{v:g}" for v in study.values])
+        if study.axis == "distance":
+            ax.invert_xaxis()  # from far to near: less and less time
+    ax.set_ylim(0, 105)
+    ax.set_ylabel("caught [%] (95% CI)")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    _save(fig, path)
