@@ -80,3 +80,59 @@ def test_compare_refuses_in_one_line(argv, says, capsys):
     assert main(["compare", "--n", "2", *argv]) == 1
     err = capsys.readouterr().err.strip()
     assert says in err and "\n" not in err
+
+
+def test_a_card_and_a_sweep_are_whole_comparisons_per_point(tmp_path):
+    """--families: each family's comparison is the one `compare --scenario` gives; the
+    card's cells are those comparisons' rates. --sweep distance: the same flights, first
+    seen nearer, in one folder per point."""
+    args = ["--controllers", "direct,direct0", "--n", "2", "--seed", "5", "--vision", "ideal"]
+    args += ["--workers", "1"]
+    out = tmp_path / "card"
+    assert main(["compare", *args, "--families", "paper,lob", "--out", str(out)]) == 0
+    assert main(["compare", *args, "--families", "paper,lob", "--out", str(out), "--resume",
+                 "--json", str(tmp_path / "card.json")]) == 0  # fmt: skip
+    card = json.loads((tmp_path / "card.json").read_text())
+    assert card["axis"] == "family" and [p["value"] for p in card["points"]] == ["paper", "lob"]
+    assert main(["compare", *args, "--scenario", "lob", "--json", str(tmp_path / "lob.json")]) == 0
+    lob = json.loads((tmp_path / "lob.json").read_text())
+    assert card["points"][1]["throws"] == lob["throws"]
+    rate = lob["controllers"]["direct0"]["success_rate"]
+    assert "| lob | 2 |" in (out / "card.md").read_text()
+    assert f"{rate:.1%}" in (out / "card.md").read_text().splitlines()[3]
+    assert (out / "families.png").stat().st_size > 0
+    assert {p.name for p in (out / "lob").glob("*.jsonl")} == {"direct.jsonl", "direct0.jsonl"}
+
+    sweep = tmp_path / "sweep"
+    assert main(["compare", *args, "--sweep", "distance=2.0,1.2", "--out", str(sweep),
+                 "--json", str(tmp_path / "sweep.json")]) == 0  # fmt: skip
+    points = json.loads((tmp_path / "sweep.json").read_text())["points"]
+    assert [p["value"] for p in points] == [2.0, 1.2]
+    far, near = (p["throws"][0]["direct"] for p in points)
+    assert far["name"] == near["name"]  # the same flight, first seen nearer
+    assert (sweep / "sweep-distance.png").stat().st_size > 0
+    assert {p.name for p in sweep.iterdir() if p.is_dir()} == {"distance-2", "distance-1.2"}
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["--sweep", "fps=1000,250"], "means nothing with --vision ideal"),
+        (["--sweep", "speed=1,2"], "--sweep must be AXIS=V1,V2,..."),
+        (["--sweep", "distance=2.0"], "at least two different values"),
+        (["--sweep", "distance=2.0,9"], "at least two different values in [0.5, 3]"),
+        (["--sweep", "distance=a,b"], "values must be numbers"),
+        (["--families", "paper,warp"], "--families must name different families"),
+        (["--families", "paper", "--scenario", "lob"], "drop --scenario"),
+        (["--sweep", "distance=2,1", "--scenario", "lob"], "sweeps the late family"),
+    ],
+)
+def test_a_study_refuses_in_one_line(argv, says, capsys):
+    assert main(["compare", "--n", "2", "--vision", "ideal", *argv]) == 1
+    err = capsys.readouterr().err.strip()
+    assert says in err and "\n" not in err
+
+
+def test_a_camera_sweep_refuses_its_own_flag(capsys):
+    assert main(["compare", "--n", "2", "--sweep", "fps=1000,250", "--fps", "500"]) == 1
+    assert "drop --fps" in capsys.readouterr().err
