@@ -223,6 +223,20 @@ def test_acquisition_ignores_a_static_distractor_and_reacquires():
     assert again[-1] is not None and np.linalg.norm(again[-1] - later[-1]) < 0.3
 
 
+def test_a_slow_camera_keeps_the_ball_it_acquired():
+    """At 30 fps the ball moves 12 px between frames, more than the tracking window: the
+    first velocity comes from the blob it moved from all the same, and the window follows
+    it from the second frame on (at 1 kHz the reach is the window, as before)."""
+    path = [(10.0 + 12.0 * k, 40.0 + 5.0 * k) for k in range(8)]
+    slow = BallDetector(frame_period_s=1 / 30)
+    found = [slow.detect(f) for f in _moving_frames(path, noise=0.02)]
+    assert all(uv is not None for uv in found[1:])
+    assert all(np.linalg.norm(uv - p) < 0.3 for uv, p in zip(found[1:], path[1:], strict=True))
+    fast = BallDetector()  # sized for 1 kHz: the same jumps lose the ball
+    assert fast.reach_px == fast.window_px
+    assert sum(fast.detect(f) is not None for f in _moving_frames(path, noise=0.02)) < 7
+
+
 def test_only_image_formation_reads_the_true_ball():
     import ast
     from pathlib import Path

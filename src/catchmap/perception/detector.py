@@ -63,11 +63,18 @@ class BallDetector:
         window_px: half-size of the tracking window [px].
         lost_frames: frames without the ball before reacquisition.
         max_area_px: larger blobs are not the ball [px].
+        frame_period_s: time between frames [s]. The window is sized for a 1 kHz camera;
+            at acquisition, the blob of the previous frame that the ball moved from may be
+            as much farther away as the frames are farther apart (``window_px`` times the
+            period over 1 ms), so that a slow camera's first velocity is not lost.
     """
 
-    def __init__(self, threshold=0.5, window_px=8, lost_frames=3, max_area_px=400) -> None:
+    def __init__(
+        self, threshold=0.5, window_px=8, lost_frames=3, max_area_px=400, frame_period_s=1e-3
+    ) -> None:
         self.threshold, self.window_px = threshold, window_px
         self.lost_frames, self.max_area_px = lost_frames, max_area_px
+        self.reach_px = window_px * max(1.0, frame_period_s / 1e-3)
         self.reset()
 
     def reset(self) -> None:
@@ -126,7 +133,7 @@ class BallDetector:
         if not moving:
             return None
         best, before = max(moving, key=lambda bp: bp[0].area)
-        near_before = before is not None and np.linalg.norm(before.uv - best.uv) <= self.window_px
+        near_before = before is not None and np.linalg.norm(before.uv - best.uv) <= self.reach_px
         self.velocity = best.uv - before.uv if near_before else np.zeros(2)
         self.track, self.misses = best.uv, 0
         return best.uv

@@ -120,7 +120,13 @@ class StereoVision:
             for k in range(len(cameras))
         ]
         self.detectors = [
-            BallDetector(config.threshold, config.window_px, config.lost_frames) for _ in cameras
+            BallDetector(
+                config.threshold,
+                config.window_px,
+                config.lost_frames,
+                frame_period_s=1.0 / config.rate_hz,
+            )
+            for _ in cameras
         ]
         self.queue: deque[Measurement] = deque()
         self._ray_geom = np.array([-1], dtype=np.int32)  # mj_ray writes the geom hit here
