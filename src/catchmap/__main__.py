@@ -22,6 +22,7 @@ def _parser() -> argparse.ArgumentParser:
         _add_demo,
         _add_eval,
         _add_compare,
+        _add_report,
         _add_mocap,
         _add_throws,
         _add_learn,
@@ -90,6 +91,7 @@ def _add_eval(sub) -> None:
         help="continue the campaign in --jsonl (or beside --json): skip the throws it "
         "holds; refused if it holds another campaign",
     )
+    _add_report_flag(ev)
     _add_run(ev)
     _add_vision(ev)
     _add_camera_flags(ev)
@@ -129,9 +131,27 @@ def _add_compare(sub) -> None:
         "latency (vision latency [s]) or distance (the late family first seen D m from "
         "the shoulder); one curve per controller (sweep-AXIS.png in --out)",
     )
+    _add_report_flag(cmp)
     _add_run(cmp)
     _add_vision(cmp)
     _add_camera_flags(cmp)
+
+
+def _add_report_flag(parser) -> None:
+    parser.add_argument(
+        "--report",
+        type=Path,
+        help="also write an HTML report of the results here (index.html, assets/)",
+    )
+
+
+def _add_report(sub) -> None:
+    report = sub.add_parser("report", help="a self-contained HTML report of eval/compare --json")
+    report.add_argument("results", type=Path, help="the --json of catchmap eval or compare")
+    report.add_argument("--out", type=Path, required=True, help="the report's folder")
+    report.add_argument(
+        "--replays", type=int, default=6, help="throws replayed, misses first (default 6)"
+    )
 
 
 def _add_throw_source(parser) -> None:
@@ -434,10 +454,10 @@ def _eval(args: argparse.Namespace) -> None:
         f"{len(throws)} throws ({source})"
     )
     print(summary.table())
-    if args.json is not None:
+    if args.json is not None or args.report is not None:
         _write_eval_json(args, summary, records, vision_config)
-        if implicit:
-            stream.remove()
+    if args.json is not None and implicit:
+        stream.remove()
 
 
 def _write_eval_json(args: argparse.Namespace, summary, records, vision_config) -> None:
@@ -446,15 +466,45 @@ def _write_eval_json(args: argparse.Namespace, summary, records, vision_config) 
     doc = {
         **summary.as_dict(),
         "controller": args.controller,
-        "profile": args.profile,
-        "scenario": None if args.throws else (args.scenario or "paper"),
-        "vision": args.vision,
-        "vision_config": vars(vision_config) if args.vision != "ideal" else None,
+        **_source(args, vision_config),
         "backend": args.backend,
         "throws": [record_dict(r) for r in records],
     }
-    write_json(args.json, json_ready(doc))
-    print(f"wrote {args.json}")
+    if args.json is not None:
+        write_json(args.json, json_ready(doc))
+        print(f"wrote {args.json}")
+    _maybe_report(args, json_ready(doc), args.json or "eval")
+
+
+def _source(args: argparse.Namespace, vision_config) -> dict:
+    """What a results JSON says of its throws and rig, enough to fly a throw again."""
+    return {
+        "profile": args.profile,
+        "scenario": None if args.throws else (args.scenario or "paper"),
+        "seed": None if args.throws else args.seed,
+        "throws_path": None if args.throws is None else str(args.throws.resolve()),
+        "mapping": None if args.mapping is None else str(args.mapping.resolve()),
+        "vision": args.vision,
+        "vision_config": vars(vision_config) if args.vision != "ideal" else None,
+    }
+
+
+def _maybe_report(args: argparse.Namespace, doc: dict, source) -> None:
+    if getattr(args, "report", None) is None:
+        return
+    from catchmap.outputs.report import results_of, write_report
+
+    page = write_report(results_of(doc, str(source)), args.report)
+    print(f"wrote {page}")
+
+
+def _report(args: argparse.Namespace) -> None:
+    from catchmap.outputs.report import load_results, write_report
+
+    if args.replays < 0:
+        raise CatchmapError(f"--replays must be 0 or more, got {args.replays}")
+    results = load_results(args.results)
+    print(f"wrote {write_report(results, args.out, args.replays)}")
 
 
 def _compare_controllers(args: argparse.Namespace) -> list[str]:
@@ -609,10 +659,15 @@ def _compare_study(args, names, points, vision_configs, workers) -> None:
         write_atomic(args.out / f"{stem}.md", (card + "\n").encode())
         plot_study(study, args.out / ("families.png" if axis == "family" else f"{stem}.png"), title)
         print(f"wrote {args.out / (stem + '.md')} and its plot there")
-    if args.json is not None:
-        doc = {**study.as_dict(), "profile": args.profile, "seed": args.seed, "vision": args.vision}
-        write_json(args.json, json_ready(doc))
-        print(f"wrote {args.json}")
+    if args.json is not None or args.report is not None:
+        doc = {**study.as_dict(), **_source(args, vision_configs[0])}
+        for point, config in zip(doc["points"], vision_configs, strict=True):
+            point["vision_config"] = vars(config) if args.vision != "ideal" else None
+        doc = json_ready(doc)
+        if args.json is not None:
+            write_json(args.json, doc)
+            print(f"wrote {args.json}")
+        _maybe_report(args, doc, args.json or "compare")
 
 
 def _compare_streams(args, names: list[str], n: int, vision_config, out):
@@ -643,16 +698,12 @@ def _write_comparison(args: argparse.Namespace, comparison, title: str, vision_c
         plot_success(comparison, args.out / "success.png", title)
         plot_torque(comparison, args.out / "torque.png", title)
         print(f"wrote {args.out / 'table.txt'}, success.png and torque.png there")
-    if args.json is not None:
-        doc = {
-            **comparison.as_dict(),
-            "profile": args.profile,
-            "scenario": None if args.throws else (args.scenario or "paper"),
-            "vision": args.vision,
-            "vision_config": vars(vision_config) if args.vision != "ideal" else None,
-        }
-        write_json(args.json, json_ready(doc))
-        print(f"wrote {args.json}")
+    if args.json is not None or getattr(args, "report", None) is not None:
+        doc = json_ready({**comparison.as_dict(), **_source(args, vision_config)})
+        if args.json is not None:
+            write_json(args.json, doc)
+            print(f"wrote {args.json}")
+        _maybe_report(args, doc, args.json or "compare")
 
 
 def _mocap(args: argparse.Namespace) -> None:
@@ -814,6 +865,7 @@ def main(argv: list[str] | None = None) -> int:
         "demo": _demo,
         "eval": _eval,
         "compare": _compare,
+        "report": _report,
         "throws": _throws,
         "mocap": _mocap,
         "learn": _learn,

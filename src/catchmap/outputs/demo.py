@@ -1,7 +1,8 @@
 """`catchmap demo`: one default throw caught in simulation with the shipped mapping.
 
 Writes joint-angle and torque plots, a strip of frames every 33 ms (the paper's Figs. 3-4:
-a far and a close view), the throw and its record; prints a short summary.
+a far and a close view), the throw and its record, and an HTML report with its replay
+(``report/index.html``); prints a short summary.
 """
 
 from __future__ import annotations
@@ -67,12 +68,32 @@ def run_demo(
     throw_path, record_path = out_dir / "throw.csv", out_dir / "record.json"
     write_throw(throw_path, throw, comment=f"catchmap demo: paper scenario, seed {seed}")
     write_json(record_path, record_dict(record))
+    report = _write_report(out_dir / "report", record, profile, seed, vision, controller)
     return DemoResult(
         _summary_lines(throw, record, feasibility, profile, vision, rig.sim.warnings()),
         record_dict(record),
-        (plots, frames, throw_path, record_path),
+        (plots, frames, throw_path, record_path, report),
         time.perf_counter() - start,
     )
+
+
+def _write_report(folder: Path, record, profile, seed, vision, controller) -> Path:
+    """The HTML report of the demo's one throw, with its replay."""
+    from catchmap.evaluation.record import json_ready, record_dict
+    from catchmap.evaluation.stats import summarize
+    from catchmap.outputs.report import results_of, write_report
+
+    doc = {
+        **summarize([record], 0.0).as_dict(),
+        "controller": controller,
+        "profile": profile,
+        "scenario": "paper",
+        "seed": seed,
+        "vision": vision,
+        "vision_config": None,
+        "throws": [record_dict(record)],
+    }
+    return write_report(results_of(json_ready(doc), "catchmap demo"), folder, replays=1)
 
 
 def _write_frames(path: Path, model, log, record) -> None:
