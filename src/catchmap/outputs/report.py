@@ -11,6 +11,7 @@ a network: its script and style are inline, its frames are files beside it.
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -116,8 +117,6 @@ def _compared(doc: dict, point: str | None, vision_config=None) -> list[Group]:
 def throws_of(results: Results, group: Group) -> dict:
     """The throws a group flew, by name (regenerated from the family and seed, or read from
     the throw files), or {} where the JSON does not say which they were."""
-    from catchmap.ball.scenarios import SCENARIOS, generate_throws
-
     meta = results.meta
     if meta.get("throws_path"):
         from catchmap.ball.throw_file import read_throws
@@ -126,16 +125,26 @@ def throws_of(results: Results, group: Group) -> dict:
         return {t.name: t for t in read_throws(path)} if path.exists() else {}
     if meta.get("seed") is None:
         return {}
-    scenario = SCENARIOS[meta.get("scenario") or "paper"]
+    family, seen = meta.get("scenario") or "paper", None
     if meta.get("axis") == "family":
-        scenario = SCENARIOS[group.point]
+        family = group.point
     elif meta.get("axis") == "distance":
-        from dataclasses import replace
+        family, seen = "late", float(group.point.split()[-1])
+    return _generated(family, seen, len(group.records), meta["seed"])
 
-        d = float(group.point.split()[-1])
-        scenario = replace(SCENARIOS["late"], visible_within_m=(d, d))
-    throws = generate_throws(len(group.records), seed=meta["seed"], scenario=scenario)
-    return {t.name: t for t in throws}
+
+@functools.lru_cache(maxsize=8)
+def _generated(family: str, seen_m: float | None, n: int, seed: int) -> dict:
+    """A family's throws by name (the controllers of a point share them): ``seen_m``, the
+    late family first seen exactly that far from the shoulder."""
+    from dataclasses import replace
+
+    from catchmap.ball.scenarios import SCENARIOS, generate_throws
+
+    scenario = SCENARIOS[family]
+    if seen_m is not None:
+        scenario = replace(scenario, visible_within_m=(seen_m, seen_m))
+    return {t.name: t for t in generate_throws(n, seed=seed, scenario=scenario)}
 
 
 def write_report(
