@@ -70,6 +70,15 @@ def test_the_report_shows_the_json_and_its_replay_plays(campaign, browser):
     assert float(cell.get_attribute("data-success")) == doc["success_rate"]
     assert cell.inner_text() == f"{100 * doc['success_rate']:.1f}%"
     assert page.locator("#throws").get_attribute("data-rows") == str(len(doc["throws"]))
+    shown = page.evaluate(
+        "() => Array.from(document.querySelectorAll('#throws tbody tr'))"
+        ".map(tr => Array.from(tr.children).map(td => td.textContent))"
+    )
+    expected = [
+        [t["name"], "caught" if t["success"] else "missed", _mm(t["pos_error_m"])]
+        for t in doc["throws"]
+    ]
+    assert [[row[1], row[2], row[4]] for row in shown] == expected  # throw, outcome, error
     missed = sum(not t["success"] for t in doc["throws"])
     page.select_option("#filter-outcome", "missed")
     assert page.locator("#throws").get_attribute("data-rows") == str(missed)
@@ -89,6 +98,10 @@ def test_the_report_shows_the_json_and_its_replay_plays(campaign, browser):
     cursor = replay.locator("line.cursor").first.get_attribute("x1")
     assert float(cursor) > 56  # moved right of the plot's left edge with the frames
     assert errors == [] and remote == []
+
+
+def _mm(error_m) -> str:
+    return "–" if error_m is None else f"{round(error_m * 1e3, 6):.1f}"
 
 
 def test_the_report_refers_to_no_network_address(campaign):
