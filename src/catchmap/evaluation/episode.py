@@ -102,11 +102,20 @@ def catch_speed_ratio(rig: Rig, throw: Throw) -> float:
     Raises:
         UnreachableThrow: the flight never crosses the catching surface.
     """
+    feasibility = _feasibility(rig, throw)
+    return float("nan") if feasibility is None else float(np.max(feasibility.ratio))
+
+
+def _feasibility(rig: Rig, throw: Throw):
+    """The throw's catch_feasibility on its true flight; None where l_c⁻¹ fails on it.
+
+    Raises:
+        UnreachableThrow: the flight never crosses the catching surface.
+    """
     try:
-        feasibility = catch_feasibility(rig.mapping, flight_states(throw, rig.ball), throw.name)
+        return catch_feasibility(rig.mapping, flight_states(throw, rig.ball), throw.name)
     except MappingError:
-        return float("nan")
-    return float(np.max(feasibility.ratio))
+        return None
 
 
 def run_throw(
@@ -131,16 +140,28 @@ def run_throw(
     Returns:
         the throw's :class:`ThrowRecord`.
     """
+    from dataclasses import replace
+
+    from catchmap.evaluation.envelope import catchability
+
     rig = rig or build_rig(**options)
     try:
-        catch_ratio, unreachable = catch_speed_ratio(rig, throw), False
+        feasibility, unreachable = _feasibility(rig, throw), False
     except UnreachableThrow:
-        catch_ratio, unreachable = float("nan"), True
+        feasibility, unreachable = None, True
+    catch_ratio = float("nan") if feasibility is None else float(np.max(feasibility.ratio))
+    envelope = catchability(rig.mapping, throw, rig.q_start, feasibility)
     monitor = simulate(rig, throw, log, trace)
     success, reason = monitor.judge(catch_ratio)
     if unreachable and not success:
         reason = "unreachable"
-    return _record(throw.name, success, reason, monitor, catch_ratio)
+    return replace(
+        _record(throw.name, success, reason, monitor, catch_ratio),
+        catchable=envelope.catchable,
+        catchable_why=envelope.why,
+        time_left_s=envelope.time_left_s,
+        impact_reachable=envelope.by_impact,
+    )
 
 
 def simulate(rig: Rig, throw: Throw, log: Log | None = None, trace: list | None = None) -> Monitor:

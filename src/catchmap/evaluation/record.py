@@ -39,6 +39,12 @@ class ThrowRecord:
             generated throws.
         error: what was raised while running the throw (reason ``error``); "" otherwise.
         sim_steps: the simulated time steps of the closed loop (0: not simulated).
+        catchable: whether this arm could catch the throw at all, velocity-matched at the
+            catching surface, from its true flight (:mod:`catchmap.evaluation.envelope`:
+            a physical bound, not this controller's outcome); None: not analysed.
+            catchable_why: what rules it out. time_left_s: from the first sight of the
+            ball to its crossing of the catching surface [s]. impact_reachable: where it
+            is not catchable, whether a catch by impact is in reach.
     """
 
     name: str
@@ -63,6 +69,10 @@ class ThrowRecord:
     contact_gap_s: float = float("nan")
     error: str = ""
     sim_steps: int = 0
+    catchable: bool | None = None
+    catchable_why: str = ""
+    time_left_s: float = float("nan")
+    impact_reachable: bool | None = None
 
     @classmethod
     def unreachable(cls, name: str, m: int) -> ThrowRecord:

@@ -32,6 +32,7 @@ class Summary:
     throws_per_second: float
     sim_steps: int = 0
     errors: int = 0
+    catchable: dict | None = None
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -61,6 +62,7 @@ class Summary:
             ),
             ("peak |qd|/qd_max per joint", ", ".join(f"{v:.2f}" for v in self.peak_qd_ratio_max)),
             ("joint-limit margin", self._limit_row()),
+            ("catchable (matched, a bound)", self._catchable_row()),
             ("catches", ", ".join(f"{k}: {v}" for k, v in self.catch_kinds.items()) or "none"),
             ("misses", ", ".join(f"{k}: {v}" for k, v in self.miss_reasons.items()) or "none"),
             ("errors (throws that raised)", f"{self.errors}"),
@@ -72,6 +74,22 @@ class Summary:
         ]
         width = max(len(k) for k, _ in rows)
         return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+    def _catchable_row(self) -> str:
+        c = self.catchable
+        if c is None:
+            return "-"
+        if not c["n"]:
+            return (
+                f"none of {self.n} ({c['impact_only']} reachable by impact only; "
+                f"{c['caught_not_catchable']} caught all the same)"
+            )
+        lo, hi = c["success_ci95"]
+        return (
+            f"{c['n']} of {self.n} ({c['share']:.1%}), caught {c['success_rate']:.1%} "
+            f"(95% CI {lo:.1%} - {hi:.1%}); of the others {c['impact_only']} reachable "
+            f"by impact only, {c['caught_not_catchable']} caught"
+        )
 
     def _limit_row(self) -> str:
         margin = self.joint_limit_margin_rad
@@ -133,4 +151,24 @@ def summarize(records: list[ThrowRecord], seconds: float, sim_steps: int = 0) ->
         throws_per_second=len(records) / seconds if seconds > 0 else float("nan"),
         sim_steps=sim_steps,
         errors=sum(1 for r in records if r.error),
+        catchable=_catchable(records),
     )
+
+
+def _catchable(records: list[ThrowRecord]) -> dict | None:
+    """The throws the envelope calls catchable (velocity-matched, a physical bound) and the
+    success on them; None where no throw was analysed."""
+    analysed = [r for r in records if r.catchable is not None]
+    if not analysed:
+        return None
+    able = [r for r in analysed if r.catchable]
+    caught = sum(r.success for r in able)
+    return {
+        "n": len(able),
+        "share": len(able) / len(analysed),
+        "caught": caught,
+        "success_rate": caught / len(able) if able else None,
+        "success_ci95": wilson_interval(caught, len(able)) if able else None,
+        "impact_only": sum(bool(r.impact_reachable) for r in analysed if not r.catchable),
+        "caught_not_catchable": sum(r.success for r in analysed if not r.catchable),
+    }
