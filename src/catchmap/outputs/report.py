@@ -237,3 +237,33 @@ def catch_points(results: Results, group: Group) -> list[tuple[np.ndarray, dict]
         if inside.any():
             points.append((np.asarray(throw.p_world)[int(np.argmax(inside))], record))
     return points
+
+
+ATLAS_CLASSES = (
+    "catchable, caught",
+    "catchable, missed",
+    "not catchable, caught",
+    "not catchable, missed",
+)
+
+
+def atlas_points(results: Results, group: Group) -> list[tuple[float, float, int, str]]:
+    """The feasibility atlas of a group: per analysed throw, (distance from the shoulder
+    at which the ball is first seen [m], time left to the catching surface [ms], class in
+    :data:`ATLAS_CLASSES`, label); throws never reaching the surface are left out."""
+    from catchmap.arm.robot import Robot
+
+    throws = throws_of(results, group)
+    if not throws:
+        return []
+    shoulder = Robot(results.meta.get("profile") or "highspeed").shoulder_position()
+    points = []
+    for record in group.records:
+        throw, left = throws.get(record["name"]), record.get("time_left_s")
+        if throw is None or record.get("catchable") is None or left is None:
+            continue
+        seen = float(np.linalg.norm(np.asarray(throw.p_world)[0] - shoulder))
+        k = (0 if record["success"] else 1) + (0 if record["catchable"] else 2)
+        why = record.get("catchable_why") or "catchable"
+        points.append((seen, 1e3 * left, k, f"{record['name']}: {ATLAS_CLASSES[k]} ({why})"))
+    return points

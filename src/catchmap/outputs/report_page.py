@@ -66,7 +66,8 @@ def _summary_table(results) -> str:
         "<tr><th>group</th><th>throws</th><th>caught</th><th>95% interval</th>"
         "<th>hand–ball error [mm] median / p95</th><th>relative speed [m/s]</th>"
         "<th>contact speed [m/s]</th><th>peak τ/τ<sub>max</sub></th>"
-        "<th>peak q̇/q̇<sub>max</sub></th><th>joint-limit margin [rad]</th><th>misses</th></tr>"
+        "<th>peak q̇/q̇<sub>max</sub></th><th>joint-limit margin [rad]</th>"
+        "<th>catchable: caught</th><th>misses</th></tr>"
     )
     rows = []
     for g in results.groups:
@@ -84,9 +85,18 @@ def _summary_table(results) -> str:
             f"<td>{_peaks(s.get('peak_tau_ratio_max'))}</td>"
             f"<td>{_peaks(s.get('peak_qd_ratio_max'))}</td>"
             f"<td>{'–' if margin is None else f'{margin:.3f}'}</td>"
+            f"<td>{_catchable(s.get('catchable'))}</td>"
             f"<td>{esc(misses or 'none')}</td></tr>"
         )
     return f'<h2>Summary</h2><table id="summary">{head}{"".join(rows)}</table>'
+
+
+def _catchable(c) -> str:
+    if not c:
+        return "–"
+    if not c["n"]:
+        return "none catchable"
+    return f"{c['caught']} of {c['n']} ({_pct(c['success_rate'])})"
 
 
 def _peaks(values) -> str:
@@ -199,9 +209,10 @@ def _workspace(results) -> str:
         side = svg.scatter([(p[0], p[2], s, t) for p, s, t in marks], "x [m]", "z [m]", equal=True)
         hidden = "" if not blocks else " hidden"
         blocks.append(
-            f'<div class="workspace{hidden}" data-group="{k}">'
+            f'<div class="workspace charts{hidden}" data-group="{k}">'
             + _figure("Seen from above", top, reasons)
             + _figure("Seen from the side", side, reasons)
+            + _atlas(results, group)
             + "</div>"
         )
         options.append(f'<option value="{k}">{esc(group.label)}</option>')
@@ -212,6 +223,19 @@ def _workspace(results) -> str:
         "<h2>Where the ball met the catching surface</h2>"
         f"<p>Coloured by outcome; group {select}</p>" + "".join(blocks)
     )
+
+
+def _atlas(results, group) -> str:
+    """The feasibility atlas: first-seen distance against the time left, by whether the
+    envelope calls the throw catchable and whether it was caught."""
+    from catchmap.outputs.report import ATLAS_CLASSES, atlas_points
+
+    points = atlas_points(results, group)
+    if not points:
+        return ""
+    plot = svg.scatter(points, "first seen at, from the shoulder [m]", "time left [ms]")
+    title = "Catchability atlas (catchable: the matched catch reachable in time, a bound)"
+    return _figure(title, plot, list(ATLAS_CLASSES))
 
 
 def _num(value, scale=1.0):

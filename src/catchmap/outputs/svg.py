@@ -8,6 +8,7 @@ No network reference: inline SVG in HTML needs no namespace, and nothing is link
 from __future__ import annotations
 
 import html
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -30,6 +31,17 @@ def _ticks(lo: float, hi: float, n: int = 5) -> list[float]:
     from matplotlib.ticker import MaxNLocator
 
     return [t for t in MaxNLocator(n).tick_values(lo, hi) if lo - 1e-12 <= t <= hi + 1e-12]
+
+
+def _labels(ticks: list[float]) -> list[str]:
+    """Tick labels with as many decimals as their spacing needs (0.5, 1.05, 1.1 apart)."""
+    if len(ticks) < 2:
+        return [f"{t:g}" for t in ticks]
+    step = min(abs(b - a) for a, b in itertools.pairwise(ticks))
+    decimals = 0
+    while decimals < 8 and abs(step * 10**decimals - round(step * 10**decimals)) > 1e-6:
+        decimals += 1
+    return [f"{t:.{decimals}f}" for t in ticks]
 
 
 def _span(values, pad: float = 0.05) -> tuple[float, float]:
@@ -66,15 +78,16 @@ class Axes:
     def frame(self, xlabel: str, ylabel: str, xticks=None, xticklabels=None) -> list[str]:
         """Axes, ticks, grid lines and labels."""
         parts = []
-        for t in _ticks(self.y0, self.y1):
+        yticks = _ticks(self.y0, self.y1)
+        for t, label in zip(yticks, _labels(yticks), strict=True):
             y = self.y(t)
             parts.append(
                 f'<line class="grid" x1="{LEFT}" x2="{self.width - RIGHT}" y1="{y:.1f}" '
                 f'y2="{y:.1f}"/><text class="tick" x="{LEFT - 4}" y="{y + 3:.1f}" '
-                f'text-anchor="end">{t:g}</text>'
+                f'text-anchor="end">{label}</text>'
             )
         xticks = _ticks(self.x0, self.x1) if xticks is None else xticks
-        labels = [f"{t:g}" for t in xticks] if xticklabels is None else xticklabels
+        labels = _labels(xticks) if xticklabels is None else xticklabels
         base = self.height - BOTTOM
         for t, label in zip(xticks, labels, strict=True):
             x = self.x(t)
