@@ -121,6 +121,27 @@ def test_estimator_bridges_twenty_lost_frames_and_recovers():
     assert errors[-1, 0] < 0.005 and errors[-1, 1] < 0.15
 
 
+def test_a_deflected_ball_restarts_the_track_on_its_new_path():
+    """A deflection moves every later measurement out of the gate: the run of them is a
+    flight of its own, so the track restarts on it (before: it was gated out until lost,
+    and stereo catches of deflected throws failed on a 5-25 cm wrong estimate)."""
+    throw = generate_throws(1, seed=77, scenario="deflect")[0]
+    states = flight_states(throw)
+    rng = np.random.default_rng(1)
+    estimator = BallEstimator()
+    errors = _feed(estimator, states, noise=0.003, rng=rng)
+    k = int(np.searchsorted(states.t_s, throw.deflection.t_s))
+    assert estimator.manoeuvres == 1 and estimator.confirmed
+    assert np.nanmax(errors[k + 60 :, 0]) < 0.01  # on the new path within 60 ms
+    # The same flight undisturbed never restarts, nor does a burst of scattered outliers.
+    calm = BallEstimator()
+    plain = flight_states(replace(throw, deflection=None))
+    lost = {j: rng.normal(0, 0.3, 3) for j in range(200, 215)}
+    for j, t in enumerate(plain.t_s):
+        calm.update(t, plain.p[j] + (lost[j] if j in lost else rng.normal(0, 0.003, 3)))
+    assert calm.manoeuvres == 0 and calm.rejected >= 10
+
+
 def test_bad_measurements_are_rejected_without_crashing():
     states = flight_states(generate_throws(1, seed=6)[0])
     estimator = BallEstimator()

@@ -32,6 +32,9 @@ class EstimatorConfig:
             falls below this [m/s]. gate: Mahalanobis² bound for a measurement (3 dof).
         lost_after_s: without a measurement for this long the track is dropped [s].
         max_predict_s: the furthest ahead of its state the filter answers [s].
+        manoeuvre_s: gated measurements in a row over this long that are themselves a
+            ballistic flight (a fit within 3 σ, at a plausible speed) are the ball on a
+            new path (a deflection): the track restarts from them, still confirmed [s].
     """
 
     meas_sigma_m: float = 0.006
@@ -41,6 +44,7 @@ class EstimatorConfig:
     gate: float = 16.3  # chi² with 3 dof at 99.9 %
     lost_after_s: float = 0.1
     max_predict_s: float = 0.5
+    manoeuvre_s: float = 0.008
 
     def __post_init__(self) -> None:
         if (
@@ -52,6 +56,7 @@ class EstimatorConfig:
                 self.gate,
                 self.lost_after_s,
                 self.max_predict_s,
+                self.manoeuvre_s,
             )
             <= 0
         ):
@@ -92,6 +97,8 @@ class BallEstimator:
         self.t_confirmed = None
         self.rejected = 0
         self.accepted = 0
+        self.manoeuvres = 0  # restarts on a new path
+        self._gated: list = []  # the gated measurements in a row: (t [s], p [m])
 
     # --- filter ----------------------------------------------------------------------------
 
@@ -141,8 +148,12 @@ class BallEstimator:
         y = p_meas - self.x[:3]
         if self.accepted > 3 and y @ np.linalg.solve(S, y) > self.config.gate:
             self.rejected += 1
+            self._gated.append((t_s, p_meas))
+            if self._new_path():
+                return True
             self._check_lost(t_s)
             return False
+        self._gated.clear()
         K = np.linalg.solve(S, self.P[:3, :]).T
         self.x = self.x + K @ y
         self.P = (np.eye(6) - K[:, :3] @ np.eye(3, 6)) @ self.P
@@ -157,6 +168,31 @@ class BallEstimator:
             and np.sqrt(np.max(np.diag(self.P)[3:])) < self.config.confirm_speed_sigma
         ):
             self.confirmed, self.t_confirmed = True, t_s
+        return True
+
+    def _new_path(self) -> bool:
+        """Restart from the gated measurements in a row where they are a flight of their
+        own (see ``manoeuvre_s``): position and velocity by least squares under gravity,
+        their covariance from the fit. Returns whether it restarted."""
+        gated = self._gated
+        if len(gated) < 3 or gated[-1][0] - gated[0][0] < self.config.manoeuvre_s:
+            return False
+        t = np.array([g[0] for g in gated]) - gated[-1][0]
+        g = np.array([0.0, 0.0, -self.ball.gravity])
+        A = np.column_stack([np.ones_like(t), t])
+        coef, *_ = np.linalg.lstsq(A, np.array([g[1] for g in gated]) - 0.5 * np.outer(t**2, g))
+        fit = A @ coef + 0.5 * np.outer(t**2, g)
+        rms = np.sqrt(np.mean((fit - np.array([g[1] for g in gated])) ** 2))
+        speed = float(np.linalg.norm(coef[1]))
+        if not (rms <= 3 * self.config.meas_sigma_m and 1.0 <= speed <= MAX_SPEED_MPS):
+            del gated[: len(gated) // 2]  # not one flight: outliers; keep looking
+            return False
+        cov = self.config.meas_sigma_m**2 * np.linalg.inv(A.T @ A)
+        self.x = np.concatenate([coef[0], coef[1]])
+        self.P = np.kron(cov, np.eye(3))
+        self.t_s = self.t_last_meas = gated[-1][0]
+        self.manoeuvres += 1
+        gated.clear()
         return True
 
     def _start(self, t_s, p):
