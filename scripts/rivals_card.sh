@@ -20,4 +20,4 @@ run() {  # run STUDY ARGS...: one compare, its table and plot in OUT/STUDY, its 
 run fps --sweep fps=1000,500,250,120,60,30 --n "$N_CURVE"
 run latency --sweep latency=0.001,0.005,0.01,0.02,0.03 --n "$N_CURVE"
 run distance --sweep distance=2.5,2.0,1.6,1.2,1.0,0.8 --n "$N_CURVE"
-run card --families all --n "$N_CARD"
+run card --families paper,deflect,late,lob,wide,spin,gust,stray --n "$N_CARD"
