@@ -92,8 +92,8 @@ class Study:
         controller with their exact McNemar p."""
         names, first = self.controllers, self.controllers[0]
         head = "family" if self.axis == "family" else f"{self.axis} [{SWEEPS[self.axis][0]}]"
-        rows = [f"| {head} | n | " + " | ".join(f"`{n}`" for n in names) + " |"]
-        rows.append("|---|---|" + "---|" * len(names))
+        rows = [f"| {head} | n | catchable | " + " | ".join(f"`{n}`" for n in names) + " |"]
+        rows.append("|---|---|---|" + "---|" * len(names))
         for value, comparison in zip(self.values, self.comparisons, strict=True):
             cells = []
             for name in names:
@@ -101,7 +101,11 @@ class Study:
                 lo, hi = s.success_ci95
                 cells.append(f"{s.success_rate:.1%} ({lo:.1%}–{hi:.1%})")
             n = len(comparison.records[first])
-            rows.append(f"| {_value(self.axis, value)} | {n} | " + " | ".join(cells) + " |")
+            share = catchable_share(comparison)
+            able = "–" if share is None else f"{share:.1%}"
+            rows.append(
+                f"| {_value(self.axis, value)} | {n} | {able} | " + " | ".join(cells) + " |"
+            )
         rows += ["", f"Paired against `{first}` (caught only by it / only by the other, p):", ""]
         for value, comparison in zip(self.values, self.comparisons, strict=True):
             pairs = comparison.paired()
@@ -113,6 +117,14 @@ class Study:
                 )
             rows.append(f"- {_value(self.axis, value)}: " + "; ".join(parts))
         return "\n".join(rows)
+
+
+def catchable_share(comparison: Comparison) -> float | None:
+    """The share of a point's throws the envelope calls catchable (a property of the
+    throws, the same for every controller); None where they were not analysed."""
+    records = next(iter(comparison.records.values()))
+    analysed = [r.catchable for r in records if r.catchable is not None]
+    return sum(analysed) / len(analysed) if analysed else None
 
 
 def _value(axis: str, value) -> str:
@@ -141,6 +153,12 @@ def plot_study(study: Study, path: Path, title: str) -> None:
             else:
                 x = x + dodge * (x.max() - x.min())
             ax.errorbar(x, rates, yerr=err, marker="o", capsize=3, label=name)
+    shares = [catchable_share(c) for c in study.comparisons]
+    if all(share is not None for share in shares):
+        x = np.arange(len(study.values)) if study.axis == "family" else np.array(study.values)
+        x = x * (1e3 if study.axis == "latency" else 1)
+        ax.plot(x, [100 * v for v in shares], "k--", lw=1, marker="_", ms=14,
+                label="catchable (a bound)")  # fmt: skip
     if study.axis == "family":
         ax.set_xticks(np.arange(len(study.values)), study.values)
     else:
