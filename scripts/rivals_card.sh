@@ -4,12 +4,15 @@
 # ball is first seen at; stereo vision, strict catch. Each command streams its throws to
 # OUT/<study>/<point>/<controller>.jsonl, so a rerun of this script continues where it
 # stopped (--resume) and a finished study is only re-tabled and re-plotted.
+# The curves leave out direct0 (the card has it; it follows direct closely) to save time:
+# a stereo throw through predict-then-plan costs several seconds on 2 cores.
 #   OUT=rivals N_CURVE=40 N_CARD=200 scripts/rivals_card.sh
 set -euo pipefail
 OUT=${OUT:-rivals}
 N_CURVE=${N_CURVE:-40}
 N_CARD=${N_CARD:-200}
 SEED=${SEED:-4242}
+CURVES=${CURVES:-direct,predictive,predict-once}
 mkdir -p "$OUT"
 run() {  # run STUDY ARGS...: one compare, its table and plot in OUT/STUDY, its JSON beside
   local study=$1
@@ -17,7 +20,7 @@ run() {  # run STUDY ARGS...: one compare, its table and plot in OUT/STUDY, its 
   catchmap compare --seed "$SEED" --vision stereo --resume --out "$OUT/$study" \
     --json "$OUT/$study.json" "$@"
 }
-run fps --sweep fps=1000,500,250,120,60,30 --n "$N_CURVE"
-run latency --sweep latency=0.001,0.005,0.01,0.02,0.03 --n "$N_CURVE"
-run distance --sweep distance=2.5,2.0,1.6,1.2,1.0,0.8 --n "$N_CURVE"
+run fps --controllers "$CURVES" --sweep fps=1000,250,60,30 --n "$N_CURVE"
+run distance --controllers "$CURVES" --sweep distance=2.5,1.6,1.2,0.8 --n "$N_CURVE"
+run latency --controllers "$CURVES" --sweep latency=0.001,0.01,0.03 --n "$N_CURVE"
 run card --families paper,deflect,late,lob,wide,spin,gust,stray --n "$N_CARD"
