@@ -142,6 +142,19 @@ def test_a_deflected_ball_restarts_the_track_on_its_new_path():
     assert calm.manoeuvres == 0 and calm.rejected >= 10
 
 
+def test_a_slow_camera_does_not_mistake_gated_samples_for_a_new_path():
+    """At 250 fps the real ball (drag, mass and size off the nominal) is gated now and
+    then; three such samples over 8 ms once made a path to restart on, a velocity 1 m/s
+    uncertain, and this catch was lost. A new path needs MANOEUVRE_SAMPLES of them."""
+    from catchmap.evaluation.episode import build_rig, run_throw
+
+    throw = generate_throws(16, seed=4242)[15]
+    rig = build_rig(vision="stereo", vision_config=VisionConfig(rate_hz=250))
+    record = run_throw(throw, rig)
+    assert rig.sensor.estimator.manoeuvres == 0
+    assert record.success and record.est_pos_error_m < 0.01
+
+
 def test_bad_measurements_are_rejected_without_crashing():
     states = flight_states(generate_throws(1, seed=6)[0])
     estimator = BallEstimator()

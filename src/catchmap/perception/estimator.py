@@ -32,9 +32,10 @@ class EstimatorConfig:
             falls below this [m/s]. gate: Mahalanobis² bound for a measurement (3 dof).
         lost_after_s: without a measurement for this long the track is dropped [s].
         max_predict_s: the furthest ahead of its state the filter answers [s].
-        manoeuvre_s: gated measurements in a row over this long that are themselves a
-            ballistic flight (a fit within 3 σ, at a plausible speed) are the ball on a
-            new path (a deflection): the track restarts from them, still confirmed [s].
+        manoeuvre_s: gated measurements in a row over this long, at least
+            ``MANOEUVRE_SAMPLES`` of them, that are themselves a ballistic flight (a fit
+            within 3 σ, at a plausible speed) are the ball on a new path (a deflection):
+            the track restarts from them, still confirmed [s].
     """
 
     meas_sigma_m: float = 0.006
@@ -67,6 +68,9 @@ class EstimatorConfig:
 # samples: [m], [m/s].
 MAX_RANGE_M = 50.0
 MAX_SPEED_MPS = 100.0
+# A new path is fitted to no fewer measurements than this: fewer, at a slow camera, give a
+# velocity too uncertain to restart on (at 250 fps three over 8 ms lost 4 of 40 catches).
+MANOEUVRE_SAMPLES = 8
 
 
 def _plausible(p_meas) -> np.ndarray | None:
@@ -175,7 +179,7 @@ class BallEstimator:
         own (see ``manoeuvre_s``): position and velocity by least squares under gravity,
         their covariance from the fit. Returns whether it restarted."""
         gated = self._gated
-        if len(gated) < 3 or gated[-1][0] - gated[0][0] < self.config.manoeuvre_s:
+        if len(gated) < MANOEUVRE_SAMPLES or gated[-1][0] - gated[0][0] < self.config.manoeuvre_s:
             return False
         t = np.array([g[0] for g in gated]) - gated[-1][0]
         g = np.array([0.0, 0.0, -self.ball.gravity])
