@@ -44,7 +44,9 @@ def _meta_line(results) -> str:
     parts.append(f"vision {m.get('vision') or '?'}")
     if m.get("seed") is not None:
         parts.append(f"seed {m['seed']}")
-    if m.get("scenario"):
+    if m.get("axis"):
+        parts.append(f"one comparison per {m['axis']}")
+    if m.get("scenario") and m.get("axis") != "family":
         parts.append(f"family {m['scenario']}")
     if m.get("throws_path"):
         parts.append(f"throws {m['throws_path']}")
