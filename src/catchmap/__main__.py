@@ -652,7 +652,10 @@ def _compare_study(args, names, points, vision_configs, workers) -> None:
     study = Study(axis, [p.point[1] for p in points], comparisons)
     stem = "card" if axis == "family" else f"sweep-{axis}"
     n = len(comparisons[0].records[names[0]])
-    title = f"{n} throws per point, seed {args.seed}, vision {args.vision}"
+    family = {"family": "", "distance": "late family, "}.get(
+        axis, f"{args.scenario or 'paper'} family, "
+    )
+    title = f"{family}{n} throws per point, seed {args.seed}, vision {args.vision}"
     card = study.card()
     print(f"\n{card}")
     if args.out is not None:

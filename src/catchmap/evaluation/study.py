@@ -136,7 +136,7 @@ def plot_study(study: Study, path: Path, title: str) -> None:
     family, or one curve per controller against the swept setting."""
     plt = _pyplot()
     names = study.controllers
-    fig, ax = plt.subplots(figsize=(8.0, 3.8), dpi=120)
+    fig, ax = plt.subplots(figsize=(9.0, 3.8), dpi=120)
     for k, name in enumerate(names):
         rates = np.array([100 * c.summaries[name].success_rate for c in study.comparisons])
         ci = np.array([c.summaries[name].success_ci95 for c in study.comparisons]) * 100
@@ -172,6 +172,6 @@ def plot_study(study: Study, path: Path, title: str) -> None:
     ax.set_ylim(0, 105)
     ax.set_ylabel("caught [%] (95% CI)")
     ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=8, loc="lower left")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     _save(fig, path)
