@@ -143,7 +143,9 @@ def test_a_throw_that_raises_is_recorded_and_the_campaign_goes_on(tmp_path, monk
 
 def test_ctrl_c_keeps_finished_throws_and_says_how_to_resume(tmp_path):
     stream = tmp_path / "s.jsonl"
-    argv = ["eval", "--n", "40", "--seed", "4", "--vision", "ideal", "--workers", "2"]
+    # Many more throws than it takes to see three finish: on a loaded machine (CI ran this
+    # once at a quarter of a core) the campaign must still be running when Ctrl-C comes.
+    argv = ["eval", "--n", "400", "--seed", "4", "--vision", "ideal", "--workers", "2"]
     child = subprocess.Popen(
         [sys.executable, "-m", "catchmap", *argv, "--jsonl", str(stream)],
         env=_env(),
@@ -165,7 +167,7 @@ def test_ctrl_c_keeps_finished_throws_and_says_how_to_resume(tmp_path):
     assert message.startswith("catchmap eval: error: interrupted: ")
     assert "--resume" in message and "Traceback" not in err, err
     lines = stream_lines(stream)
-    assert len(lines) >= 3 and f"{len(lines) - 1} of 40 throws are kept" in message
+    assert len(lines) >= 3 and f"{len(lines) - 1} of 400 throws are kept" in message
 
 
 @pytest.mark.parametrize(
