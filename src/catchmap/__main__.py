@@ -313,6 +313,15 @@ def _vision_config(args: argparse.Namespace):
     return VisionConfig(**fields, distractor=args.distractor)
 
 
+def _check_mapping(args: argparse.Namespace) -> None:
+    """Refuse a --mapping file that is not this profile's before any work (or fork)."""
+    if args.mapping is not None:
+        from catchmap.arm.robot import Robot
+        from catchmap.mapping.learned import load_mapping
+
+        load_mapping(args.mapping, Robot(args.profile))
+
+
 def _checked_backend(args: argparse.Namespace) -> None:
     """Refuse --address without Ray, and Ray where it is not installed."""
     import importlib.util
@@ -423,11 +432,7 @@ def _eval(args: argparse.Namespace) -> None:
         _check_writable(path, flag)
     _check_writable(args.trace, "--trace", folder=True)
     throws = _eval_throws(args)
-    if args.mapping is not None:
-        from catchmap.arm.robot import Robot
-        from catchmap.mapping.learned import load_mapping
-
-        load_mapping(args.mapping, Robot(args.profile))  # refuse a wrong file before forking
+    _check_mapping(args)
     stream, implicit = _eval_stream(args, len(throws), vision_config)
     if args.trace is not None:
         make_folder(args.trace)
@@ -530,11 +535,7 @@ def _compare(args: argparse.Namespace) -> None:
     _check_writable(args.out, "--out", folder=True)
     if args.resume and args.out is None:
         raise CatchmapError("--resume continues the streams in --out; give --out")
-    if args.mapping is not None:
-        from catchmap.arm.robot import Robot
-        from catchmap.mapping.learned import load_mapping
-
-        load_mapping(args.mapping, Robot(args.profile))  # refuse a wrong file before any run
+    _check_mapping(args)
     if len(points) == 1:
         throws = _eval_throws(args)
         comparison = _run_comparison(args, names, throws, vision_configs[0], workers, args.out)

@@ -95,19 +95,10 @@ def build_rig(
     return Rig(robot, sim, controller, mapping, sensor, vision, ball, np.asarray(q_start))
 
 
-def catch_speed_ratio(rig: Rig, throw: Throw) -> float:
-    """The largest joint speed the throw's catch requires, over the speed limits (> 1: no
-    mapping can velocity-match it), from its true flight; NaN where l_c⁻¹ fails on it.
-
-    Raises:
-        UnreachableThrow: the flight never crosses the catching surface.
-    """
-    feasibility = _feasibility(rig, throw)
-    return float("nan") if feasibility is None else float(np.max(feasibility.ratio))
-
-
 def _feasibility(rig: Rig, throw: Throw):
-    """The throw's catch_feasibility on its true flight; None where l_c⁻¹ fails on it.
+    """The throw's catch_feasibility on its true flight (its ``ratio``: the joint speeds
+    the catch requires over the limits, > 1 where no mapping can velocity-match it); None
+    where l_c⁻¹ fails on it.
 
     Raises:
         UnreachableThrow: the flight never crosses the catching surface.
@@ -140,8 +131,6 @@ def run_throw(
     Returns:
         the throw's :class:`ThrowRecord`.
     """
-    from dataclasses import replace
-
     from catchmap.evaluation.envelope import catchability
 
     rig = rig or build_rig(**options)
@@ -155,13 +144,7 @@ def run_throw(
     success, reason = monitor.judge(catch_ratio)
     if unreachable and not success:
         reason = "unreachable"
-    return replace(
-        _record(throw.name, success, reason, monitor, catch_ratio),
-        catchable=envelope.catchable,
-        catchable_why=envelope.why,
-        time_left_s=envelope.time_left_s,
-        impact_reachable=envelope.by_impact,
-    )
+    return _record(throw.name, success, reason, monitor, catch_ratio, envelope)
 
 
 def simulate(rig: Rig, throw: Throw, log: Log | None = None, trace: list | None = None) -> Monitor:
@@ -191,7 +174,7 @@ def simulate(rig: Rig, throw: Throw, log: Log | None = None, trace: list | None 
     return monitor
 
 
-def _record(name, success, reason, monitor: Monitor, catch_ratio: float) -> ThrowRecord:
+def _record(name, success, reason, monitor: Monitor, catch_ratio: float, envelope) -> ThrowRecord:
     def num(x) -> float:
         return float("nan") if x is None else float(x)
 
@@ -217,4 +200,8 @@ def _record(name, success, reason, monitor: Monitor, catch_ratio: float) -> Thro
         catch_kind=monitor.catch_kind(success),
         contact_gap_s=monitor.longest_gap_s if monitor.touched_hand else float("nan"),
         sim_steps=monitor.steps,
+        catchable=envelope.catchable,
+        catchable_why=envelope.why,
+        time_left_s=envelope.time_left_s,
+        impact_reachable=envelope.by_impact,
     )

@@ -188,9 +188,6 @@ def _use(groups, key: str, title: str) -> str:
     return _figure(title, svg.bars(categories, series, "peak / limit", 1.15), list(series))
 
 
-OUTCOMES = ("caught",)
-
-
 def _workspace(results) -> str:
     """Per group, where each throw's ball reached the catching surface, coloured by
     outcome, seen from above and from the side; a selector picks the group."""

@@ -181,12 +181,12 @@ class BallEstimator:
         gated = self._gated
         if len(gated) < MANOEUVRE_SAMPLES or gated[-1][0] - gated[0][0] < self.config.manoeuvre_s:
             return False
-        t = np.array([g[0] for g in gated]) - gated[-1][0]
-        g = np.array([0.0, 0.0, -self.ball.gravity])
+        t = np.array([m[0] for m in gated]) - gated[-1][0]
+        p = np.array([m[1] for m in gated])
+        fall = 0.5 * np.outer(t**2, [0.0, 0.0, -self.ball.gravity])
         A = np.column_stack([np.ones_like(t), t])
-        coef, *_ = np.linalg.lstsq(A, np.array([g[1] for g in gated]) - 0.5 * np.outer(t**2, g))
-        fit = A @ coef + 0.5 * np.outer(t**2, g)
-        rms = np.sqrt(np.mean((fit - np.array([g[1] for g in gated])) ** 2))
+        coef, *_ = np.linalg.lstsq(A, p - fall)
+        rms = np.sqrt(np.mean((A @ coef + fall - p) ** 2))
         speed = float(np.linalg.norm(coef[1]))
         if not (rms <= 3 * self.config.meas_sigma_m and 1.0 <= speed <= MAX_SPEED_MPS):
             del gated[: len(gated) // 2]  # not one flight: outliers; keep looking
