@@ -8,11 +8,11 @@ from catchmap.arm.robot import Robot
 from catchmap.arm.symbolic import frame_position, rnea
 from catchmap.ball.flight import flight_states
 from catchmap.ball.scenarios import generate_throws
-from catchmap.mapping.codegen import cache_dir
 from catchmap.mapping.fast import FastMapping, FastTrace
 from catchmap.mapping.mapping import Mapping
 from catchmap.mapping.spec import MappingSpec
 from catchmap.mapping.trace import trace_throw
+from catchmap.native import cache_dir
 
 
 @pytest.fixture(scope="module")

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import shutil
-import subprocess
 import tempfile
 from pathlib import Path
 
@@ -23,6 +21,7 @@ import numpy as np
 
 from catchmap.arm.symbolic import frame_position, rnea
 from catchmap.mapping.mapping import Mapping
+from catchmap.native import build, cache_dir, compiler
 
 NEWTON_STEPS = 4
 _INPUTS = ("r", "rd", "rdd", "alpha", "q_warm")
@@ -110,14 +109,6 @@ def build_function(mapping: Mapping, newton_steps: int = NEWTON_STEPS) -> ca.Fun
     )
 
 
-def cache_dir() -> Path:
-    """Where compiled cycles are kept: $CATCHMAP_CACHE, else $XDG_CACHE_HOME/catchmap."""
-    if "CATCHMAP_CACHE" in os.environ:
-        return Path(os.environ["CATCHMAP_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "catchmap"
-
-
 def cycle_key(function: ca.Function) -> str:
     """Cache key: a hash of the serialized function, which holds every number of the arm
     and the mapping's structure, and of CasADi's version."""
@@ -127,8 +118,7 @@ def cycle_key(function: ca.Function) -> str:
 
 def compile_function(function: ca.Function, key: str) -> Path | None:
     """The shared library of ``function`` in the cache, compiled if missing; None without gcc."""
-    compiler = shutil.which(os.environ.get("CC", "gcc"))
-    if compiler is None:
+    if compiler() is None:
         return None
     folder = cache_dir()
     folder.mkdir(parents=True, exist_ok=True)
@@ -140,13 +130,4 @@ def compile_function(function: ca.Function, key: str) -> Path | None:
         gen = ca.CodeGenerator(source.name, {"with_header": False})
         gen.add(function)
         gen.generate(str(Path(tmp)) + os.sep)
-        built = Path(tmp) / library.name
-        result = subprocess.run(
-            [compiler, "-O2", "-shared", "-fPIC", "-o", str(built), str(source), "-lm"],
-            capture_output=True,
-            text=True,
-        )
-        if result.returncode != 0:
-            return None
-        os.replace(built, library)  # atomic: parallel workers never load half a library
-    return library
+        return library if build(source, library) else None

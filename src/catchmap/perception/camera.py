@@ -28,6 +28,10 @@ class PinholeCamera:
         self.width, self.height = width, height
         self.K = np.array([[self.f, 0, self.cx], [0, self.f, self.cy], [0, 0, 1.0]])
         self.P = self.K @ np.hstack([self.R, (-self.R @ self.c)[:, None]])
+        # P, R, c, f, cx, cy in one array, as the compiled triangulation reads a camera.
+        self.packed = np.concatenate(
+            [self.P.ravel(), self.R.ravel(), self.c, [self.f, self.cx, self.cy]]
+        )
 
     @classmethod
     def from_scene(cls, model, data, name: str, width: int = 128, height: int = 128):

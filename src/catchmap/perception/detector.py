@@ -3,9 +3,12 @@ reacquisition when it is lost. The detector sees frames and its own past, nothin
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
+
+from catchmap.perception import native
 
 
 @dataclass(frozen=True)
@@ -28,6 +31,9 @@ def find_blobs(image: np.ndarray, threshold: float, origin=(0, 0)) -> list[Blob]
     Only the bounding box of those pixels is labelled (its components are the image's, in
     the same raster order) and only they are summed, in raster order, by ``np.bincount``
     (as ``scipy.ndimage.sum`` does): the same numbers as over the whole image."""
+    lib = native.library()
+    if lib is not None:
+        return _find_blobs_native(lib, image, threshold, origin)
     from scipy import ndimage
 
     rows, cols = np.nonzero(image > threshold)
@@ -48,6 +54,33 @@ def find_blobs(image: np.ndarray, threshold: float, origin=(0, 0)) -> list[Blob]
         box_area = (box[0].stop - box[0].start) * (box[1].stop - box[1].start)
         blobs.append(Blob(np.array([mu[k], mv[k]]), int(area[k]), float(area[k] / box_area)))
     return blobs
+
+
+@functools.cache
+def _buffers(pixels: int) -> tuple[np.ndarray, np.ndarray]:
+    """Work and output arrays of ``cm_blobs`` for an image of this many pixels."""
+    return np.empty(2 * pixels, dtype=np.intc), np.empty(8 * pixels)
+
+
+def _find_blobs_native(lib, image, threshold, origin) -> list[Blob]:
+    """:func:`find_blobs` in C: the same components, numbered and summed the same way."""
+    image = np.ascontiguousarray(image, dtype=float)
+    if not image.size:
+        return []
+    work, out = _buffers(image.size)
+    rows, cols = image.shape
+    n = lib.cm_blobs(
+        image.ctypes.data,
+        rows,
+        cols,
+        threshold,
+        origin[0],
+        origin[1],
+        work.ctypes.data,
+        out.ctypes.data,
+    )
+    found = out[: 6 * n].reshape(n, 6)
+    return [Blob(np.array(b[:2]), int(b[2]), float(b[3])) for b in found.tolist()]
 
 
 class BallDetector:

@@ -18,6 +18,7 @@ from catchmap.ball.flight import acceleration, integrate_flight
 from catchmap.ball.params import DEFAULT_BALL, BallParams
 from catchmap.control.types import BallState
 from catchmap.errors import InvalidParameter
+from catchmap.perception import native
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,8 @@ MAX_SPEED_MPS = 100.0
 # A new path is fitted to no fewer measurements than this: fewer, at a slow camera, give a
 # velocity too uncertain to restart on (at 250 fps three over 8 ms lost 4 of 40 catches).
 MANOEUVRE_SAMPLES = 8
+# What a Kalman update did (the compiled filter's codes).
+_FUSED, _GATED, _NOT_FINITE = 0, 1, 2
 
 
 def _plausible(p_meas) -> np.ndarray | None:
@@ -90,6 +93,8 @@ class BallEstimator:
         self, config: EstimatorConfig = EstimatorConfig(), ball: BallParams = DEFAULT_BALL
     ) -> None:
         self.config, self.ball = config, ball
+        # The compiled filter knows gravity and drag only: a spinning model runs in Python.
+        self._lib = native.library() if ball.lift_coefficient == 0 else None
         self.reset()
 
     def reset(self) -> None:
@@ -108,6 +113,17 @@ class BallEstimator:
 
     def _predict(self, dt: float) -> None:
         if dt <= 0:
+            return
+        if self._lib is not None:
+            q = self.config.accel_sigma**2
+            self._lib.cm_predict(
+                self.x.ctypes.data,
+                self.P.ctypes.data,
+                dt,
+                self.ball.drag_per_speed2,
+                self.ball.gravity,
+                q,
+            )
             return
         _, p, v = integrate_flight(self.x[:3], self.x[3:], dt, dt_s=dt, substeps=1, ball=self.ball)
         vel = self.x[3:]
@@ -147,10 +163,8 @@ class BallEstimator:
         if p_meas is None:
             self._check_lost(t_s)
             return False
-        r = self.config.meas_sigma_m**2
-        S = self.P[:3, :3] + r * np.eye(3)
-        y = p_meas - self.x[:3]
-        if self.accepted > 3 and y @ np.linalg.solve(S, y) > self.config.gate:
+        fused = self._fuse(p_meas)
+        if fused == _GATED:
             self.rejected += 1
             self._gated.append((t_s, p_meas))
             if self._new_path():
@@ -158,11 +172,7 @@ class BallEstimator:
             self._check_lost(t_s)
             return False
         self._gated.clear()
-        K = np.linalg.solve(S, self.P[:3, :]).T
-        self.x = self.x + K @ y
-        self.P = (np.eye(6) - K[:, :3] @ np.eye(3, 6)) @ self.P
-        self.P = 0.5 * (self.P + self.P.T)
-        if not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))):
+        if fused == _NOT_FINITE:
             self.reset()  # never keep a state that is not finite
             return False
         self.t_last_meas = t_s
@@ -173,6 +183,26 @@ class BallEstimator:
         ):
             self.confirmed, self.t_confirmed = True, t_s
         return True
+
+    def _fuse(self, p_meas: np.ndarray) -> int:
+        """The Kalman update with a position measurement, gated once the track has more
+        than three: ``_FUSED``, ``_GATED`` (state unchanged) or ``_NOT_FINITE``."""
+        r, gate = self.config.meas_sigma_m**2, self.config.gate if self.accepted > 3 else 0.0
+        if self._lib is not None:
+            z = np.ascontiguousarray(p_meas, dtype=float)
+            return self._lib.cm_update(
+                self.x.ctypes.data, self.P.ctypes.data, z.ctypes.data, r, gate
+            )
+        S = self.P[:3, :3] + r * np.eye(3)
+        y = p_meas - self.x[:3]
+        if gate > 0 and y @ np.linalg.solve(S, y) > gate:
+            return _GATED
+        K = np.linalg.solve(S, self.P[:3, :]).T
+        self.x = self.x + K @ y
+        self.P = (np.eye(6) - K[:, :3] @ np.eye(3, 6)) @ self.P
+        self.P = 0.5 * (self.P + self.P.T)
+        finite = np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))
+        return _FUSED if finite else _NOT_FINITE
 
     def _new_path(self) -> bool:
         """Restart from the gated measurements in a row where they are a flight of their
@@ -226,6 +256,11 @@ class BallEstimator:
         dt = time_s - self.t_s
         if not (-1e-9 <= dt <= self.config.max_predict_s):
             return BallState(time_s, nan, nan, nan, False)
+        if dt > 0 and self._lib is not None:
+            out = np.empty(9)
+            k = -self.ball.drag_per_speed2
+            self._lib.cm_flight(self.x.ctypes.data, dt, 2, k, self.ball.gravity, out.ctypes.data)
+            return BallState(time_s, out[:3].copy(), out[3:6].copy(), out[6:].copy())
         if dt > 0:
             _, p, v = integrate_flight(
                 self.x[:3], self.x[3:], dt, dt_s=dt, substeps=2, ball=self.ball

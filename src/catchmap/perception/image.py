@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from catchmap.perception import native
 from catchmap.perception.camera import PinholeCamera
 
 
@@ -43,6 +44,9 @@ class Frame:
         # A window wholly outside the image is empty (never a slice that wraps around).
         u1, v1 = max(min(u1, self.width), u0), max(min(v1, self.height), v0)
         shape = (v1 - v0, u1 - u0)
+        lib = native.library()
+        if lib is not None and _plain(self.background):
+            return self._pixels_native(lib, u0, v0, shape)
         image = np.zeros(shape) if self.background is None else self.background[v0:v1, u0:u1]
         image = image.astype(float, copy=True)
         if self.discs:
@@ -50,6 +54,39 @@ class Frame:
         if self.noise > 0 and image.size:
             image += self.rng.normal(0.0, self.noise, image.shape)
         return image
+
+    def _pixels_native(self, lib, u0: int, v0: int, shape: tuple[int, int]) -> np.ndarray:
+        """:meth:`pixels` in C (the same numbers; the noise drawn by the same call)."""
+        image = np.empty(shape)
+        back, stride = self.background, 0
+        if back is not None:
+            stride = back.shape[1]
+            back = back.ctypes.data + 8 * (v0 * stride + u0)
+        discs = np.array(self.discs, dtype=float) if self.discs else None
+        noise = None
+        if self.noise > 0 and image.size:
+            noise = self.rng.normal(0.0, self.noise, shape)
+        lib.cm_window(
+            image.ctypes.data,
+            shape[0],
+            shape[1],
+            u0,
+            v0,
+            back,
+            stride,
+            None if discs is None else discs.ctypes.data,
+            len(self.discs),
+            self.supersample,
+            None if noise is None else noise.ctypes.data,
+        )
+        return image
+
+
+def _plain(background) -> bool:
+    """Whether the compiled path can read a background: none, or C-ordered float64 2-D."""
+    return background is None or (
+        background.dtype == np.float64 and background.ndim == 2 and background.flags.c_contiguous
+    )
 
 
 def _add_disc(image, u0, v0, u, v, rho, supersample, weight) -> None:

@@ -1,9 +1,14 @@
-"""Stereo triangulation: linear DLT, refined by Gauss-Newton on the reprojection error."""
+"""Stereo triangulation: linear DLT, refined by Gauss-Newton on the reprojection error.
+
+The compiled path (:mod:`catchmap.perception.native`) takes the DLT's least-squares point
+with the last homogeneous coordinate 1 and solves each step's normal equations: the same
+refined point to rounding."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from catchmap.perception import native
 from catchmap.perception.camera import PinholeCamera
 
 
@@ -11,6 +16,15 @@ def triangulate(cameras: list[PinholeCamera], uvs: list[np.ndarray], refine: int
     """The world point seen at pixel coordinates ``uvs`` by ``cameras`` (two or more):
     linear DLT, then Gauss-Newton on the reprojection error. Returns (point [m], RMS
     reprojection error [px])."""
+    lib = native.library()
+    if lib is not None:
+        packed = np.concatenate([cam.packed for cam in cameras])
+        flat = np.array(uvs, dtype=float).ravel()
+        p = np.empty(3)
+        rms = lib.cm_triangulate(
+            packed.ctypes.data, flat.ctypes.data, len(cameras), refine, p.ctypes.data
+        )
+        return p, float(rms)
     rows = []
     for cam, uv in zip(cameras, uvs, strict=True):
         rows.append(uv[0] * cam.P[2] - cam.P[0])

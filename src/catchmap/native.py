@@ -1,0 +1,64 @@
+"""Compiled C kept in a per-user cache: CasADi's generated code and catchmap's own C.
+
+A library is built once per source (its file name holds a hash of the source and the
+compiler flags), written atomically so that parallel workers never load half of one, and
+reused by every later process. Without a C compiler nothing is built and the callers use
+their Python (or CasADi virtual machine) fallback.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+
+def cache_dir() -> Path:
+    """Where compiled code is kept: $CATCHMAP_CACHE, else $XDG_CACHE_HOME/catchmap."""
+    if "CATCHMAP_CACHE" in os.environ:
+        return Path(os.environ["CATCHMAP_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "catchmap"
+
+
+def compiler() -> str | None:
+    """The C compiler ($CC, else gcc), or None where there is none."""
+    return shutil.which(os.environ.get("CC", "gcc"))
+
+
+def build(source: Path, library: Path, flags: tuple[str, ...] = ("-O2",)) -> bool:
+    """Compile ``source`` into the shared library ``library`` (replaced atomically);
+    returns whether it was built."""
+    cc = compiler()
+    if cc is None:
+        return False
+    built = source.with_suffix(".so")
+    result = subprocess.run(
+        [cc, *flags, "-shared", "-fPIC", "-o", str(built), str(source), "-lm"],
+        capture_output=True,
+        text=True,
+    )
+    if result.returncode != 0:
+        return False
+    os.replace(built, library)  # atomic: parallel workers never load half a library
+    return True
+
+
+def compiled_source(name: str, text: str, flags: tuple[str, ...] = ("-O2",)) -> Path | None:
+    """The shared library of the C source ``text`` in the cache, compiled if missing; None
+    without a compiler or if it does not compile."""
+    if compiler() is None:
+        return None
+    key = hashlib.sha256((text + " ".join(flags)).encode()).hexdigest()[:20]
+    folder = cache_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    library = folder / f"{name}_{key}.so"
+    if library.exists():
+        return library
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        source = Path(tmp) / f"{name}_{key}.c"
+        source.write_text(text)
+        return library if build(source, library, flags) else None

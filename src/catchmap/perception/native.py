@@ -1,0 +1,46 @@
+"""The vision hot path as compiled C (``vision.c``), bound through ctypes.
+
+:func:`library` compiles the C file on first use (into the cache of
+:mod:`catchmap.native`) and returns it, or None where there is no compiler or
+``CATCHMAP_NATIVE_VISION=0``: then the Python modules, which are the reference, run
+instead. Image formation and blob moments are bit for bit the reference's; triangulation
+and the filter agree with it to rounding.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import os
+from importlib import resources
+
+from catchmap.native import compiled_source
+
+# -ffp-contract=off: no fused multiply-adds, so the C rounds as the reference does.
+FLAGS = ("-O2", "-ffp-contract=off")
+
+_P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+_SIGNATURES = {
+    "cm_window": (None, [_P, _I, _I, _I, _I, _P, _I, _P, _I, _I, _P]),
+    "cm_blobs": (_I, [_P, _I, _I, _D, _D, _D, _P, _P]),
+    "cm_triangulate": (_D, [_P, _P, _I, _I, _P]),
+    "cm_flight": (None, [_P, _D, _I, _D, _D, _P]),
+    "cm_predict": (None, [_P, _P, _D, _D, _D, _D]),
+    "cm_update": (_I, [_P, _P, _P, _D, _D]),
+}
+
+
+@functools.cache
+def library() -> ctypes.CDLL | None:
+    """The compiled vision functions, or None (no compiler, or disabled)."""
+    if os.environ.get("CATCHMAP_NATIVE_VISION", "1") == "0":
+        return None
+    text = resources.files("catchmap.perception").joinpath("vision.c").read_text()
+    path = compiled_source("catchmap_vision", text, FLAGS)
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    for name, (restype, argtypes) in _SIGNATURES.items():
+        function = getattr(lib, name)
+        function.restype, function.argtypes = restype, argtypes
+    return lib

@@ -1,0 +1,394 @@
+/* catchmap's vision hot path in C: the operations of image.py, detector.py,
+ * triangulation.py and estimator.py that run on every frame, done without an array per
+ * operation. The Python modules are the reference; catchmap.perception.native compiles
+ * this file (gcc, -ffp-contract=off) and falls back to them without a compiler.
+ *
+ * Image formation and blob moments are the reference's operations in the reference's
+ * order, so they are bit for bit the same; triangulation and the filter solve their small
+ * systems directly instead of through LAPACK, so they agree to rounding. */
+
+#include <math.h>
+
+/* --- image formation (image.Frame.pixels) ------------------------------------------- */
+
+/* The window [v0, v0 + rows) x [u0, u0 + cols) of an image (already clipped to it): the
+ * background's pixels (bg points at the window's first, rows bg_stride apart; NULL: black),
+ * plus 1/n times each of the n discs' coverage (u, v, rho) counted on s x s sub-pixel
+ * samples, plus the noise (rows x cols, NULL: none). */
+void cm_window(double *out, int rows, int cols, int u0, int v0, const double *bg,
+               int bg_stride, const double *discs, int n, int s, const double *noise)
+{
+    for (int r = 0; r < rows; r++)
+        for (int c = 0; c < cols; c++)
+            out[r * cols + c] = bg ? bg[r * bg_stride + c] : 0.0;
+    if (n > 0) {
+        const double weight = 1.0 / n, samples = (double)(s * s);
+        for (int k = 0; k < n; k++) {
+            const double u = discs[3 * k], v = discs[3 * k + 1], rho = discs[3 * k + 2];
+            long a0 = (long)floor(u - rho) - 1, b0 = (long)floor(v - rho) - 1;
+            long a1 = (long)ceil(u + rho) + 1, b1 = (long)ceil(v + rho) + 1;
+            if (a0 < u0) a0 = u0;
+            if (b0 < v0) b0 = v0;
+            if (a1 > u0 + cols) a1 = u0 + cols;
+            if (b1 > v0 + rows) b1 = v0 + rows;
+            if (!(a1 > a0 && b1 > b0)) continue;
+            const double rho2 = rho * rho;
+            for (long b = b0; b < b1; b++) {
+                for (long a = a0; a < a1; a++) {
+                    int count = 0;
+                    for (int jv = 0; jv < s; jv++) {
+                        const double sv = (double)(b - b0) + ((double)jv + 0.5) / s;
+                        const double dv = ((double)b0 + sv) - v, dv2 = dv * dv;
+                        for (int ju = 0; ju < s; ju++) {
+                            const double su = (double)(a - a0) + ((double)ju + 0.5) / s;
+                            const double du = ((double)a0 + su) - u;
+                            count += (du * du + dv2) <= rho2;
+                        }
+                    }
+                    out[(b - v0) * cols + (a - u0)] += weight * ((double)count / samples);
+                }
+            }
+        }
+    }
+    if (noise)
+        for (int i = 0; i < rows * cols; i++) out[i] += noise[i];
+}
+
+/* --- blobs (detector.find_blobs) ---------------------------------------------------- */
+
+static int find_root(int *parent, int i)
+{
+    while (parent[i] != i) {
+        parent[i] = parent[parent[i]];
+        i = parent[i];
+    }
+    return i;
+}
+
+/* The 4-connected components of the pixels above threshold, numbered in raster order of
+ * their first pixel (as scipy.ndimage.label numbers them), with their moments summed in
+ * raster order. out[6 k ..]: u, v (intensity-weighted centroid + origin), area, and the
+ * bounding box's rows and columns. work: 2 rows cols ints. Returns the number of blobs. */
+int cm_blobs(const double *img, int rows, int cols, double threshold, double ou, double ov,
+             int *work, double *out)
+{
+    int *label = work, *parent = work + rows * cols;
+    int n = 0;
+    for (int i = 0; i < rows * cols; i++) {
+        label[i] = -1;
+        if (!(img[i] > threshold)) continue;
+        const int r = i / cols, c = i % cols;
+        const int up = r > 0 ? label[i - cols] : -1, left = c > 0 ? label[i - 1] : -1;
+        if (up < 0 && left < 0) {
+            parent[n] = n;
+            label[i] = n++;
+        } else if (up < 0 || left < 0) {
+            label[i] = up < 0 ? left : up;
+        } else {
+            const int a = find_root(parent, up), b = find_root(parent, left);
+            if (a != b) parent[a > b ? a : b] = a < b ? a : b;
+            label[i] = up;
+        }
+    }
+    /* Provisional labels are created in raster order and every union keeps the smaller
+     * root, so a component's root is its first pixel's label: number the roots in turn. */
+    int blobs = 0;
+    for (int k = 0; k < n; k++) parent[k] = find_root(parent, k);
+    int *number = work + rows * cols; /* parent[k] == k marks a root; reuse as numbers */
+    for (int k = 0; k < n; k++) number[k] = parent[k] == k ? blobs++ : number[parent[k]];
+    double *m00 = out + 6 * blobs; /* scratch after the blobs (room for rows cols blobs) */
+    for (int b = 0; b < blobs; b++) {
+        m00[b] = 0.0;
+        out[6 * b] = out[6 * b + 1] = out[6 * b + 2] = 0.0;
+        out[6 * b + 3] = out[6 * b + 4] = 1e9, out[6 * b + 5] = -1.0;
+    }
+    double *last_col = m00 + blobs;
+    for (int b = 0; b < blobs; b++) last_col[b] = -1.0;
+    for (int i = 0; i < rows * cols; i++) {
+        if (label[i] < 0) continue;
+        const int b = number[label[i]], r = i / cols, c = i % cols;
+        const double w = img[i];
+        m00[b] += w;
+        out[6 * b] += w * ((double)c + 0.5);
+        out[6 * b + 1] += w * ((double)r + 0.5);
+        out[6 * b + 2] += 1.0;
+        if (r < out[6 * b + 3]) out[6 * b + 3] = r;
+        if (r > out[6 * b + 5]) out[6 * b + 5] = r;
+        if (c < out[6 * b + 4]) out[6 * b + 4] = c;
+        if (c > last_col[b]) last_col[b] = c;
+    }
+    for (int b = 0; b < blobs; b++) {
+        const double box = (out[6 * b + 5] + 1 - out[6 * b + 3]) *
+                           (last_col[b] + 1 - out[6 * b + 4]);
+        out[6 * b] = out[6 * b] / m00[b] + ou;
+        out[6 * b + 1] = out[6 * b + 1] / m00[b] + ov;
+        out[6 * b + 3] = out[6 * b + 2] / box; /* fill */
+    }
+    return blobs;
+}
+
+/* --- triangulation (triangulation.triangulate) -------------------------------------- */
+
+/* Solve the 3 x 3 system A x = b by Gaussian elimination with partial pivoting; returns 0
+ * if A is singular. A and b are overwritten. */
+static int solve3(double A[3][3], double b[3], double x[3])
+{
+    for (int k = 0; k < 3; k++) {
+        int p = k;
+        for (int i = k + 1; i < 3; i++)
+            if (fabs(A[i][k]) > fabs(A[p][k])) p = i;
+        if (!(fabs(A[p][k]) > 0.0)) return 0;
+        if (p != k) {
+            for (int j = 0; j < 3; j++) {
+                const double t = A[k][j];
+                A[k][j] = A[p][j], A[p][j] = t;
+            }
+            const double t = b[k];
+            b[k] = b[p], b[p] = t;
+        }
+        for (int i = k + 1; i < 3; i++) {
+            const double f = A[i][k] / A[k][k];
+            for (int j = k; j < 3; j++) A[i][j] -= f * A[k][j];
+            b[i] -= f * b[k];
+        }
+    }
+    for (int k = 2; k >= 0; k--) {
+        double s = b[k];
+        for (int j = k + 1; j < 3; j++) s -= A[k][j] * x[j];
+        x[k] = s / A[k][k];
+    }
+    return 1;
+}
+
+/* A camera: P (3 x 4, row-major), R (3 x 3, world to camera), c (3), f, cx, cy. */
+enum { CAM = 27 };
+
+static void project(const double *cam, const double p[3], double uv[2], double x[3])
+{
+    const double *R = cam + 12, *c = cam + 21;
+    for (int i = 0; i < 3; i++)
+        x[i] = R[3 * i] * (p[0] - c[0]) + R[3 * i + 1] * (p[1] - c[1]) +
+               R[3 * i + 2] * (p[2] - c[2]);
+    uv[0] = cam[25] + cam[24] * x[0] / x[2];
+    uv[1] = cam[26] + cam[24] * x[1] / x[2];
+}
+
+/* The right singular vector of the smallest singular value of the m x 4 matrix A (row-major,
+ * overwritten), by one-sided Jacobi rotations (Hestenes), as accurate as LAPACK's SVD. */
+static void smallest_right_vector(double *A, int m, double X[4])
+{
+    double V[4][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}};
+    for (int sweep = 0; sweep < 60; sweep++) {
+        int rotated = 0;
+        for (int i = 0; i < 3; i++)
+            for (int j = i + 1; j < 4; j++) {
+                double alpha = 0.0, beta = 0.0, gamma = 0.0;
+                for (int k = 0; k < m; k++) {
+                    alpha += A[4 * k + i] * A[4 * k + i];
+                    beta += A[4 * k + j] * A[4 * k + j];
+                    gamma += A[4 * k + i] * A[4 * k + j];
+                }
+                if (!(fabs(gamma) > 1e-15 * sqrt(alpha * beta))) continue;
+                rotated = 1;
+                const double zeta = (beta - alpha) / (2.0 * gamma);
+                const double t = (zeta >= 0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
+                const double c = 1.0 / sqrt(1.0 + t * t), s = c * t;
+                for (int k = 0; k < m; k++) {
+                    const double ai = A[4 * k + i], aj = A[4 * k + j];
+                    A[4 * k + i] = c * ai - s * aj, A[4 * k + j] = s * ai + c * aj;
+                }
+                for (int k = 0; k < 4; k++) {
+                    const double vi = V[k][i], vj = V[k][j];
+                    V[k][i] = c * vi - s * vj, V[k][j] = s * vi + c * vj;
+                }
+            }
+        if (!rotated) break;
+    }
+    int smallest = 0;
+    double least = INFINITY;
+    for (int j = 0; j < 4; j++) {
+        double norm = 0.0;
+        for (int k = 0; k < m; k++) norm += A[4 * k + j] * A[4 * k + j];
+        if (norm < least) least = norm, smallest = j;
+    }
+    for (int k = 0; k < 4; k++) X[k] = V[k][smallest];
+}
+
+enum { MAX_CAMERAS = 8 };
+
+/* The point seen at uvs (n x 2) by n <= MAX_CAMERAS cameras: the linear (DLT) point, then
+ * up to `refine` Gauss-Newton steps on the reprojection error. p: the point; returns the
+ * RMS reprojection error [px] (NaN where the geometry is degenerate). */
+double cm_triangulate(const double *cams, const double *uvs, int n, int refine, double *p)
+{
+    if (n < 2 || n > MAX_CAMERAS) return NAN;
+    double A[2 * MAX_CAMERAS * 4], X[4];
+    for (int k = 0; k < n; k++) {
+        const double *P = cams + CAM * k;
+        for (int row = 0; row < 2; row++)
+            for (int j = 0; j < 4; j++)
+                A[4 * (2 * k + row) + j] = uvs[2 * k + row] * P[8 + j] - P[4 * row + j];
+    }
+    smallest_right_vector(A, 2 * n, X);
+    for (int i = 0; i < 3; i++) p[i] = X[i] / X[3];
+    for (int it = 0; it < refine; it++) {
+        double H[3][3] = {{0}}, g[3] = {0}, step[3];
+        for (int k = 0; k < n; k++) {
+            const double *cam = cams + CAM * k, *R = cam + 12;
+            double uv[2], x[3];
+            project(cam, p, uv, x);
+            const double s = cam[24] / x[2];
+            for (int row = 0; row < 2; row++) {
+                const double res = uv[row] - uvs[2 * k + row];
+                double J[3];
+                for (int j = 0; j < 3; j++)
+                    J[j] = s * (R[3 * row + j] - x[row] / x[2] * R[6 + j]);
+                for (int i = 0; i < 3; i++) {
+                    for (int j = 0; j < 3; j++) H[i][j] += J[i] * J[j];
+                    g[i] -= J[i] * res;
+                }
+            }
+        }
+        if (!solve3(H, g, step)) return NAN;
+        for (int i = 0; i < 3; i++) p[i] += step[i];
+        if (sqrt(step[0] * step[0] + step[1] * step[1] + step[2] * step[2]) < 1e-12) break;
+    }
+    double sum = 0.0;
+    for (int k = 0; k < n; k++) {
+        double uv[2], x[3];
+        project(cams + CAM * k, p, uv, x);
+        for (int row = 0; row < 2; row++) {
+            const double d = uv[row] - uvs[2 * k + row];
+            sum += d * d;
+        }
+    }
+    return sqrt(sum / (2 * n));
+}
+
+/* --- the filter (estimator.BallEstimator) ------------------------------------------- */
+
+/* Gravity and quadratic drag (flight._Accel without spin or extra), same operations. */
+static void accel(double k, double g, const double v[3], double a[3])
+{
+    const double c = k * sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    a[0] = c * v[0], a[1] = c * v[1], a[2] = c * v[2] - g;
+}
+
+/* flight.rk4_step, operation for operation. */
+static void rk4(double k, double g, double h, double p[3], double v[3])
+{
+    const double hh = 0.5 * h, h6 = h / 6.0;
+    double a1[3], a2[3], a3[3], a4[3], v2[3], v3[3], v4[3];
+    accel(k, g, v, a1);
+    for (int i = 0; i < 3; i++) v2[i] = v[i] + hh * a1[i];
+    accel(k, g, v2, a2);
+    for (int i = 0; i < 3; i++) v3[i] = v[i] + hh * a2[i];
+    accel(k, g, v3, a3);
+    for (int i = 0; i < 3; i++) v4[i] = v[i] + h * a3[i];
+    accel(k, g, v4, a4);
+    for (int i = 0; i < 3; i++) {
+        p[i] = p[i] + h6 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
+        v[i] = v[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]);
+    }
+}
+
+/* The flight from state x = (p, v) over dt in `substeps` RK4 steps: out = (p, v, a).
+ * k: minus the drag per speed squared [1/m]; g: gravity [m/s^2]. */
+void cm_flight(const double *x, double dt, int substeps, double k, double g, double *out)
+{
+    for (int i = 0; i < 6; i++) out[i] = x[i];
+    for (int s = 0; s < substeps; s++) rk4(k, g, dt / substeps, out, out + 3);
+    accel(k, g, out + 3, out + 6);
+}
+
+/* The filter's prediction over dt: the state by one RK4 step, the covariance through the
+ * drag's linearization with white acceleration noise of variance q. drag: per speed^2. */
+void cm_predict(double *x, double *P, double dt, double drag, double g, double q)
+{
+    const double *v = x + 3;
+    double speed = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    if (!(speed > 1e-9)) speed = 1e-9;
+    double F[6][6] = {{0}}, FP[6][6], G[6];
+    for (int i = 0; i < 6; i++) F[i][i] = 1.0;
+    for (int i = 0; i < 3; i++) {
+        F[i][3 + i] = dt;
+        for (int j = 0; j < 3; j++) {
+            const double da = -drag * ((i == j ? speed : 0.0) + v[i] * v[j] / speed);
+            F[3 + i][3 + j] += dt * da;
+        }
+    }
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < 6; j++) {
+            double s = 0.0;
+            for (int l = 0; l < 6; l++) s += F[i][l] * P[6 * l + j];
+            FP[i][j] = s;
+        }
+    for (int i = 0; i < 3; i++) G[i] = 0.5 * dt * dt, G[3 + i] = dt;
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < 6; j++) {
+            double s = 0.0;
+            for (int l = 0; l < 6; l++) s += FP[i][l] * F[j][l];
+            /* G G^T is block-diagonal per axis: (i, j) couple only on the same axis. */
+            P[6 * i + j] = s + (i % 3 == j % 3 ? q * G[i] * G[j] : 0.0);
+        }
+    rk4(-drag, g, dt, x, x + 3);
+}
+
+/* Fuse a position measurement z of variance r per axis. With `gate` > 0 a measurement
+ * whose squared Mahalanobis distance exceeds it is refused. Returns 0 fused, 1 refused by
+ * the gate, 2 the result was not finite (x and P then hold it; the caller resets). */
+int cm_update(double *x, double *P, const double *z, double r, double gate)
+{
+    double S[3][3], y[3], Sy[3], SK[3][6];
+    for (int i = 0; i < 3; i++) {
+        y[i] = z[i] - x[i];
+        for (int j = 0; j < 3; j++) S[i][j] = P[6 * i + j] + (i == j ? r : 0.0);
+    }
+    /* Solve S [Sy, SK] = [y, P[:3, :]] by Cholesky (S is symmetric positive definite). */
+    double L[3][3] = {{0}};
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j <= i; j++) {
+            double s = S[i][j];
+            for (int l = 0; l < j; l++) s -= L[i][l] * L[j][l];
+            if (i == j) {
+                if (!(s > 0.0)) return 2;
+                L[i][i] = sqrt(s);
+            } else {
+                L[i][j] = s / L[j][j];
+            }
+        }
+    for (int col = 0; col < 7; col++) {
+        double w[3];
+        for (int i = 0; i < 3; i++) {
+            double s = col == 0 ? y[i] : P[6 * i + col - 1];
+            for (int l = 0; l < i; l++) s -= L[i][l] * w[l];
+            w[i] = s / L[i][i];
+        }
+        for (int i = 2; i >= 0; i--) {
+            double s = w[i];
+            for (int l = i + 1; l < 3; l++) s -= L[l][i] * (col == 0 ? Sy[l] : SK[l][col - 1]);
+            if (col == 0) Sy[i] = s / L[i][i];
+            else SK[i][col - 1] = s / L[i][i];
+        }
+    }
+    if (gate > 0.0 && y[0] * Sy[0] + y[1] * Sy[1] + y[2] * Sy[2] > gate) return 1;
+    /* K = SK^T (6 x 3); x += K y; P -= K P[:3, :]; then symmetrize. */
+    double top[3][6];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 6; j++) top[i][j] = P[6 * i + j];
+    for (int i = 0; i < 6; i++) {
+        x[i] += SK[0][i] * y[0] + SK[1][i] * y[1] + SK[2][i] * y[2];
+        for (int j = 0; j < 6; j++)
+            P[6 * i + j] -= SK[0][i] * top[0][j] + SK[1][i] * top[1][j] + SK[2][i] * top[2][j];
+    }
+    int finite = 1;
+    for (int i = 0; i < 6; i++) {
+        finite &= isfinite(x[i]);
+        for (int j = 0; j < i; j++) {
+            const double m = 0.5 * (P[6 * i + j] + P[6 * j + i]);
+            P[6 * i + j] = P[6 * j + i] = m;
+        }
+        for (int j = 0; j < 6; j++) finite &= isfinite(P[6 * i + j]);
+    }
+    return finite ? 0 : 2;
+}
