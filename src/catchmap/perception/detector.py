@@ -3,7 +3,6 @@ reacquisition when it is lost. The detector sees frames and its own past, nothin
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,10 +55,13 @@ def find_blobs(image: np.ndarray, threshold: float, origin=(0, 0)) -> list[Blob]
     return blobs
 
 
-@functools.cache
-def _buffers(pixels: int) -> tuple[np.ndarray, np.ndarray]:
-    """Work and output arrays of ``cm_blobs`` for an image of this many pixels."""
-    return np.empty(2 * pixels, dtype=np.intc), np.empty(8 * pixels)
+def look(frame, u0: int, v0: int, u1: int, v1: int, threshold: float) -> list[Blob]:
+    """The blobs of ``frame``'s window [v0, v1) × [u0, u1) (clipped to the image): its
+    compiled look where it has one, else :func:`find_blobs` on its pixels."""
+    table = frame.blob_table(u0, v0, u1, v1, threshold) if hasattr(frame, "blob_table") else None
+    if table is None:
+        return find_blobs(frame.pixels(u0, v0, u1, v1), threshold, (max(u0, 0), max(v0, 0)))
+    return [Blob(np.array(b[:2]), int(b[2]), b[3]) for b in table.tolist()]
 
 
 def _find_blobs_native(lib, image, threshold, origin) -> list[Blob]:
@@ -67,7 +69,7 @@ def _find_blobs_native(lib, image, threshold, origin) -> list[Blob]:
     image = np.ascontiguousarray(image, dtype=float)
     if not image.size:
         return []
-    work, out = _buffers(image.size)
+    work, out = native.blob_buffers(image.size)
     rows, cols = image.shape
     n = lib.cm_blobs(
         image.ctypes.data,
@@ -131,11 +133,9 @@ class BallDetector:
         predicted = self.track + self.velocity
         w = self.window_px
         u0, v0 = int(np.floor(predicted[0])) - w, int(np.floor(predicted[1])) - w
-        origin = (max(u0, 0), max(v0, 0))
-        pixels = frame.pixels(u0, v0, u0 + 2 * w + 1, v0 + 2 * w + 1)
         near = [
             (distance, b)
-            for b in find_blobs(pixels, self.threshold, origin)
+            for b in look(frame, u0, v0, u0 + 2 * w + 1, v0 + 2 * w + 1, self.threshold)
             if b.area <= self.max_area_px and (distance := np.linalg.norm(b.uv - predicted)) <= w
         ]
         if near:
@@ -152,7 +152,7 @@ class BallDetector:
     def _acquire(self, frame):
         blobs = [
             b
-            for b in find_blobs(frame.pixels(0, 0, frame.width, frame.height), self.threshold)
+            for b in look(frame, 0, 0, frame.width, frame.height, self.threshold)
             if 1 <= b.area <= self.max_area_px and b.fill >= MIN_FILL
         ]
         previous, self._previous = self._previous, blobs

@@ -24,8 +24,9 @@ class Frame:
 
     Args:
         width, height: image size [px].
-        discs: the ball's projected discs over the exposure, each (u, v, ρ) [px] (empty:
-            the ball is not in view); the image holds their mean coverage (motion blur).
+        discs: the ball's projected discs over the exposure, each (u, v, ρ) [px], a
+            sequence or an array of shape (n, 3) (empty: the ball is not in view); the
+            image holds their mean coverage (motion blur).
         background: the static scene behind the ball, intensities shape (height, width),
             or None for a black one.
         noise: standard deviation of the pixel noise [fraction of full scale].
@@ -34,52 +35,79 @@ class Frame:
 
     def __init__(self, width, height, discs, background, noise, rng, supersample=4) -> None:
         self.width, self.height = width, height
-        self.discs, self.background = discs, background
+        self.discs = np.asarray(discs, dtype=float).reshape(-1, 3)
+        self.background = background
         self.noise, self.rng, self.supersample = noise, rng, supersample
+
+    def _window(self, u0: int, v0: int, u1: int, v1: int) -> tuple[int, int, int, int]:
+        """The window [v0, v1) × [u0, u1) clipped to the image: (u0, v0, rows, columns). A
+        window wholly outside the image is empty (never a slice that wraps around)."""
+        u0, v0 = max(u0, 0), max(v0, 0)
+        u1, v1 = max(min(u1, self.width), u0), max(min(v1, self.height), v0)
+        return u0, v0, v1 - v0, u1 - u0
 
     def pixels(self, u0: int, v0: int, u1: int, v1: int) -> np.ndarray:
         """Intensities of the pixels [v0, v1) × [u0, u1), clipped to the image, shape
         (v1 - v0, u1 - u0)."""
-        u0, v0 = max(u0, 0), max(v0, 0)
-        # A window wholly outside the image is empty (never a slice that wraps around).
-        u1, v1 = max(min(u1, self.width), u0), max(min(v1, self.height), v0)
-        shape = (v1 - v0, u1 - u0)
-        lib = native.library()
-        if lib is not None and _plain(self.background):
-            return self._pixels_native(lib, u0, v0, shape)
-        image = np.zeros(shape) if self.background is None else self.background[v0:v1, u0:u1]
+        u0, v0, rows, cols = self._window(u0, v0, u1, v1)
+        native_args = self._native_args(u0, v0, rows, cols)
+        if native_args is not None:
+            lib, image, _noise, args = native_args
+            lib.cm_window(image.ctypes.data, rows, cols, u0, v0, *args)
+            return image
+        back = self.background
+        image = np.zeros((rows, cols)) if back is None else back[v0 : v0 + rows, u0 : u0 + cols]
         image = image.astype(float, copy=True)
-        if self.discs:
+        if len(self.discs):
             _add_discs(image, u0, v0, self.discs, self.supersample, 1.0 / len(self.discs))
         if self.noise > 0 and image.size:
             image += self.rng.normal(0.0, self.noise, image.shape)
         return image
 
-    def _pixels_native(self, lib, u0: int, v0: int, shape: tuple[int, int]) -> np.ndarray:
-        """:meth:`pixels` in C (the same numbers; the noise drawn by the same call)."""
-        image = np.empty(shape)
-        back, stride = self.background, 0
+    def blob_table(self, u0: int, v0: int, u1: int, v1: int, threshold: float):
+        """The compiled look at a window: its pixels as :meth:`pixels` forms them, then
+        their blobs as :func:`catchmap.perception.detector.find_blobs` finds them, one row
+        (u, v, area, fill) each [px, px, px, -], overwritten by the next look; None where
+        there is no compiled path (no noise is drawn then: use :meth:`pixels` and
+        ``find_blobs``)."""
+        u0, v0, rows, cols = self._window(u0, v0, u1, v1)
+        native_args = self._native_args(u0, v0, rows, cols)
+        if native_args is None:
+            return None
+        lib, image, _noise, args = native_args
+        work, out = native.blob_buffers(rows * cols)
+        n = lib.cm_window_blobs(
+            image.ctypes.data,
+            rows,
+            cols,
+            u0,
+            v0,
+            *args,
+            threshold,
+            work.ctypes.data,
+            out.ctypes.data,
+        )
+        return out[: 6 * n].reshape(n, 6)[:, :4]
+
+    def _native_args(self, u0: int, v0: int, rows: int, cols: int):
+        """(library, output image, the noise (keep it alive over the call), cm_window's
+        arguments after the window) for the compiled path, the noise drawn as
+        :meth:`pixels` draws it; None without one, for a background it cannot read, or for
+        discs or supersampling beyond its bounds."""
+        lib = native.library()
+        back, discs, s = self.background, self.discs, self.supersample
+        if lib is None or not _plain(back) or s > 16 or (len(discs) and discs[:, 2].max() > 126):
+            return None  # (MAX_SUPERSAMPLE, MAX_BOX in vision.c)
+        image, stride = np.empty((rows, cols)), 0
         if back is not None:
             stride = back.shape[1]
             back = back.ctypes.data + 8 * (v0 * stride + u0)
-        discs = np.array(self.discs, dtype=float) if self.discs else None
         noise = None
         if self.noise > 0 and image.size:
-            noise = self.rng.normal(0.0, self.noise, shape)
-        lib.cm_window(
-            image.ctypes.data,
-            shape[0],
-            shape[1],
-            u0,
-            v0,
-            back,
-            stride,
-            None if discs is None else discs.ctypes.data,
-            len(self.discs),
-            self.supersample,
-            None if noise is None else noise.ctypes.data,
-        )
-        return image
+            noise = self.rng.normal(0.0, self.noise, image.shape)
+        disc_data = discs.ctypes.data if len(discs) else None
+        noise_data = None if noise is None else noise.ctypes.data
+        return lib, image, noise, (back, stride, disc_data, len(discs), s, noise_data)
 
 
 def _plain(background) -> bool:

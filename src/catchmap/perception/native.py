@@ -21,13 +21,24 @@ FLAGS = ("-O2", "-ffp-contract=off")
 
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 _SIGNATURES = {
-    "cm_window": (None, [_P, _I, _I, _I, _I, _P, _I, _P, _I, _I, _P]),
+    "cm_window": (_I, [_P, _I, _I, _I, _I, _P, _I, _P, _I, _I, _P]),
     "cm_blobs": (_I, [_P, _I, _I, _D, _D, _D, _P, _P]),
+    "cm_window_blobs": (_I, [_P, _I, _I, _I, _I, _P, _I, _P, _I, _I, _P, _D, _P, _P]),
+    "cm_discs": (_I, [_P, _P, _P, _D, _I, _D, _P]),
     "cm_triangulate": (_D, [_P, _P, _I, _I, _P]),
     "cm_flight": (None, [_P, _D, _I, _D, _D, _P]),
     "cm_predict": (None, [_P, _P, _D, _D, _D, _D]),
     "cm_update": (_I, [_P, _P, _P, _D, _D]),
 }
+
+
+@functools.cache
+def blob_buffers(pixels: int):
+    """Work and output arrays of the blob search for an image of this many pixels (shared,
+    overwritten by the next search)."""
+    import numpy as np
+
+    return np.empty(2 * pixels, dtype=np.intc), np.empty(8 * pixels)
 
 
 @functools.cache

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from catchmap.errors import InvalidParameter
+from catchmap.perception import native
 from catchmap.perception.camera import PinholeCamera
 from catchmap.perception.detector import MIN_FILL, BallDetector, find_blobs
 from catchmap.perception.image import Frame, background, projected_disc
@@ -156,7 +157,20 @@ class StereoVision:
         cam, radius = self.cameras[k], self.sim.ball.radius
         p, v = self.sim.ball_position(), self.sim.ball_velocity()
         discs = []
-        if not self._occluded(cam, p):
+        lib = native.library()
+        if lib is not None and not self._occluded(cam, p):
+            discs = np.empty((cfg.blur_samples, 3))
+            n = lib.cm_discs(
+                cam.packed.ctypes.data,
+                p.ctypes.data,
+                v.ctypes.data,
+                cfg.exposure_s,
+                cfg.blur_samples,
+                radius,
+                discs.ctypes.data,
+            )
+            discs = discs[:n]
+        elif lib is None and not self._occluded(cam, p):
             for j in range(cfg.blur_samples):
                 lag = cfg.exposure_s * (j / max(cfg.blur_samples - 1, 1))
                 disc = projected_disc(cam, p - v * lag, radius)

@@ -15,7 +15,10 @@
  * background's pixels (bg points at the window's first, rows bg_stride apart; NULL: black),
  * plus 1/n times each of the n discs' coverage (u, v, rho) counted on s x s sub-pixel
  * samples, plus the noise (rows x cols, NULL: none). */
-void cm_window(double *out, int rows, int cols, int u0, int v0, const double *bg,
+enum { MAX_BOX = 256, MAX_SUPERSAMPLE = 16 };
+
+/* Returns 1, or 0 (out unfinished) for a disc box or supersampling beyond the bounds. */
+int cm_window(double *out, int rows, int cols, int u0, int v0, const double *bg,
                int bg_stride, const double *discs, int n, int s, const double *noise)
 {
     for (int r = 0; r < rows; r++)
@@ -33,25 +36,38 @@ void cm_window(double *out, int rows, int cols, int u0, int v0, const double *bg
             if (b1 > v0 + rows) b1 = v0 + rows;
             if (!(a1 > a0 && b1 > b0)) continue;
             const double rho2 = rho * rho;
-            for (long b = b0; b < b1; b++) {
-                for (long a = a0; a < a1; a++) {
+            /* The samples' squared offsets along u (per pixel column and sample) and v,
+             * each the reference's (a0 + (i + (j + 1/2) / s)) - u, squared. */
+            double du2[MAX_BOX * MAX_SUPERSAMPLE], dv2[MAX_BOX * MAX_SUPERSAMPLE];
+            const long w = a1 - a0, h = b1 - b0;
+            if (w > MAX_BOX || h > MAX_BOX || s > MAX_SUPERSAMPLE) return 0;
+            for (long i = 0; i < w; i++)
+                for (int j = 0; j < s; j++) {
+                    const double d = ((double)a0 + ((double)i + ((double)j + 0.5) / s)) - u;
+                    du2[i * s + j] = d * d;
+                }
+            for (long i = 0; i < h; i++)
+                for (int j = 0; j < s; j++) {
+                    const double d = ((double)b0 + ((double)i + ((double)j + 0.5) / s)) - v;
+                    dv2[i * s + j] = d * d;
+                }
+            for (long b = 0; b < h; b++) {
+                double *row = out + (b + b0 - v0) * cols + (a0 - u0);
+                for (long a = 0; a < w; a++) {
                     int count = 0;
                     for (int jv = 0; jv < s; jv++) {
-                        const double sv = (double)(b - b0) + ((double)jv + 0.5) / s;
-                        const double dv = ((double)b0 + sv) - v, dv2 = dv * dv;
-                        for (int ju = 0; ju < s; ju++) {
-                            const double su = (double)(a - a0) + ((double)ju + 0.5) / s;
-                            const double du = ((double)a0 + su) - u;
-                            count += (du * du + dv2) <= rho2;
-                        }
+                        const double dv = dv2[b * s + jv];
+                        if (dv > rho2) continue; /* no sample of this row is inside */
+                        for (int ju = 0; ju < s; ju++) count += (du2[a * s + ju] + dv) <= rho2;
                     }
-                    out[(b - v0) * cols + (a - u0)] += weight * ((double)count / samples);
+                    row[a] += weight * ((double)count / samples);
                 }
             }
         }
     }
     if (noise)
         for (int i = 0; i < rows * cols; i++) out[i] += noise[i];
+    return 1;
 }
 
 /* --- blobs (detector.find_blobs) ---------------------------------------------------- */
@@ -127,6 +143,17 @@ int cm_blobs(const double *img, int rows, int cols, double threshold, double ou,
     return blobs;
 }
 
+/* cm_window, then cm_blobs on it with the window's clipped origin (u0, v0): one frame's
+ * look at a window in one call. image: rows x cols scratch. Returns the number of blobs, or
+ * -1 where cm_window refused (nothing drawn into `out`). */
+int cm_window_blobs(double *image, int rows, int cols, int u0, int v0, const double *bg,
+                    int bg_stride, const double *discs, int n, int s, const double *noise,
+                    double threshold, int *work, double *out)
+{
+    if (!cm_window(image, rows, cols, u0, v0, bg, bg_stride, discs, n, s, noise)) return -1;
+    return cm_blobs(image, rows, cols, threshold, u0, v0, work, out);
+}
+
 /* --- triangulation (triangulation.triangulate) -------------------------------------- */
 
 /* Solve the 3 x 3 system A x = b by Gaussian elimination with partial pivoting; returns 0
@@ -171,6 +198,27 @@ static void project(const double *cam, const double p[3], double uv[2], double x
                R[3 * i + 2] * (p[2] - c[2]);
     uv[0] = cam[25] + cam[24] * x[0] / x[2];
     uv[1] = cam[26] + cam[24] * x[1] / x[2];
+}
+
+/* The ball's discs (u, v, rho) [px] over an exposure, as stereo.StereoVision.frame forms
+ * them: at `blur` positions p - v lag, lag = exposure j / max(blur - 1, 1), those in front
+ * of the camera (image.projected_disc). Returns how many were written to out. */
+int cm_discs(const double *cam, const double *p, const double *v, double exposure, int blur,
+             double radius, double *out)
+{
+    int n = 0;
+    for (int j = 0; j < blur; j++) {
+        const double lag = exposure * ((double)j / (double)(blur > 1 ? blur - 1 : 1));
+        double q[3], uv[2], x[3];
+        for (int i = 0; i < 3; i++) q[i] = p[i] - v[i] * lag;
+        project(cam, q, uv, x);
+        if (x[2] <= radius) continue;
+        double d2 = x[2] * x[2] - radius * radius;
+        if (!(d2 > 1e-12)) d2 = 1e-12;
+        out[3 * n] = uv[0], out[3 * n + 1] = uv[1], out[3 * n + 2] = cam[24] * radius / sqrt(d2);
+        n++;
+    }
+    return n;
 }
 
 /* The right singular vector of the smallest singular value of the m x 4 matrix A (row-major,
