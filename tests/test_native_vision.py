@@ -73,7 +73,8 @@ def test_window_pixels_and_blobs_are_the_python_ones_bit_for_bit(reference):
         ]
         # One look (pixels and blobs in one call) draws the same noise and finds the same.
         table = _frame(kwargs).blob_table(*window, 0.5)
-        assert table.tolist() == [[*b.uv, b.area, b.fill] for b in expected]
+        looked = [table[k : k + 4] for k in range(0, len(table), 6)]
+        assert looked == [[*b.uv, b.area, b.fill] for b in expected]
 
 
 def test_triangulation_agrees_to_rounding(reference):

@@ -61,7 +61,10 @@ def look(frame, u0: int, v0: int, u1: int, v1: int, threshold: float) -> list[Bl
     table = frame.blob_table(u0, v0, u1, v1, threshold) if hasattr(frame, "blob_table") else None
     if table is None:
         return find_blobs(frame.pixels(u0, v0, u1, v1), threshold, (max(u0, 0), max(v0, 0)))
-    return [Blob(np.array(b[:2]), int(b[2]), b[3]) for b in table.tolist()]
+    return [
+        Blob(np.array(table[k : k + 2]), int(table[k + 2]), table[k + 3])
+        for k in range(0, len(table), 6)
+    ]
 
 
 def _find_blobs_native(lib, image, threshold, origin) -> list[Blob]:
@@ -69,7 +72,7 @@ def _find_blobs_native(lib, image, threshold, origin) -> list[Blob]:
     image = np.ascontiguousarray(image, dtype=float)
     if not image.size:
         return []
-    work, out = native.blob_buffers(image.size)
+    buffers = native.buffers(image.size)
     rows, cols = image.shape
     n = lib.cm_blobs(
         image.ctypes.data,
@@ -78,10 +81,10 @@ def _find_blobs_native(lib, image, threshold, origin) -> list[Blob]:
         threshold,
         origin[0],
         origin[1],
-        work.ctypes.data,
-        out.ctypes.data,
+        buffers.work_at,
+        buffers.out_at,
     )
-    found = out[: 6 * n].reshape(n, 6)
+    found = buffers.out[: 6 * n].reshape(n, 6)
     return [Blob(np.array(b[:2]), int(b[2]), float(b[3])) for b in found.tolist()]
 
 

@@ -52,7 +52,8 @@ class Frame:
         u0, v0, rows, cols = self._window(u0, v0, u1, v1)
         native_args = self._native_args(u0, v0, rows, cols)
         if native_args is not None:
-            lib, image, _noise, args = native_args
+            lib, _, args = native_args
+            image = np.empty((rows, cols))
             lib.cm_window(image.ctypes.data, rows, cols, u0, v0, *args)
             return image
         back = self.background
@@ -66,48 +67,47 @@ class Frame:
 
     def blob_table(self, u0: int, v0: int, u1: int, v1: int, threshold: float):
         """The compiled look at a window: its pixels as :meth:`pixels` forms them, then
-        their blobs as :func:`catchmap.perception.detector.find_blobs` finds them, one row
-        (u, v, area, fill) each [px, px, px, -], overwritten by the next look; None where
-        there is no compiled path (no noise is drawn then: use :meth:`pixels` and
-        ``find_blobs``)."""
+        their blobs as :func:`catchmap.perception.detector.find_blobs` finds them, a flat
+        list of six numbers per blob, the first four (u, v, area, fill) [px, px, px, -];
+        None where there is no compiled path (no noise is drawn then: use :meth:`pixels`
+        and ``find_blobs``)."""
         u0, v0, rows, cols = self._window(u0, v0, u1, v1)
         native_args = self._native_args(u0, v0, rows, cols)
         if native_args is None:
             return None
-        lib, image, _noise, args = native_args
-        work, out = native.blob_buffers(rows * cols)
+        lib, buffers, args = native_args
         n = lib.cm_window_blobs(
-            image.ctypes.data,
+            buffers.image_at,
             rows,
             cols,
             u0,
             v0,
             *args,
             threshold,
-            work.ctypes.data,
-            out.ctypes.data,
+            buffers.work_at,
+            buffers.out_at,
         )
-        return out[: 6 * n].reshape(n, 6)[:, :4]
+        return buffers.out[: 6 * n].tolist()
 
     def _native_args(self, u0: int, v0: int, rows: int, cols: int):
-        """(library, output image, the noise (keep it alive over the call), cm_window's
-        arguments after the window) for the compiled path, the noise drawn as
+        """(library, scratch buffers, cm_window's arguments after the window) for the
+        compiled path, the noise drawn into the scratch from the same stream as
         :meth:`pixels` draws it; None without one, for a background it cannot read, or for
         discs or supersampling beyond its bounds."""
         lib = native.library()
         back, discs, s = self.background, self.discs, self.supersample
         if lib is None or not _plain(back) or s > 16 or (len(discs) and discs[:, 2].max() > 126):
             return None  # (MAX_SUPERSAMPLE, MAX_BOX in vision.c)
-        image, stride = np.empty((rows, cols)), 0
+        buffers, stride = native.buffers(rows * cols), 0
         if back is not None:
             stride = back.shape[1]
             back = back.ctypes.data + 8 * (v0 * stride + u0)
         noise = None
-        if self.noise > 0 and image.size:
-            noise = self.rng.normal(0.0, self.noise, image.shape)
+        if self.noise > 0 and rows * cols:
+            self.rng.standard_normal(out=buffers.noise)  # normal(0, σ) is 0 + σ z of these
+            noise = buffers.noise_at
         disc_data = discs.ctypes.data if len(discs) else None
-        noise_data = None if noise is None else noise.ctypes.data
-        return lib, image, noise, (back, stride, disc_data, len(discs), s, noise_data)
+        return lib, buffers, (back, stride, disc_data, len(discs), s, self.noise, noise)
 
 
 def _plain(background) -> bool:

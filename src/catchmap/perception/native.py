@@ -21,9 +21,9 @@ FLAGS = ("-O2", "-ffp-contract=off")
 
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 _SIGNATURES = {
-    "cm_window": (_I, [_P, _I, _I, _I, _I, _P, _I, _P, _I, _I, _P]),
+    "cm_window": (_I, [_P, _I, _I, _I, _I, _P, _I, _P, _I, _I, _D, _P]),
     "cm_blobs": (_I, [_P, _I, _I, _D, _D, _D, _P, _P]),
-    "cm_window_blobs": (_I, [_P, _I, _I, _I, _I, _P, _I, _P, _I, _I, _P, _D, _P, _P]),
+    "cm_window_blobs": (_I, [_P, _I, _I, _I, _I, _P, _I, _P, _I, _I, _D, _P, _D, _P, _P]),
     "cm_discs": (_I, [_P, _P, _P, _D, _I, _D, _P]),
     "cm_triangulate": (_D, [_P, _P, _I, _I, _P]),
     "cm_flight": (None, [_P, _D, _I, _D, _D, _P]),
@@ -32,13 +32,23 @@ _SIGNATURES = {
 }
 
 
-@functools.cache
-def blob_buffers(pixels: int):
-    """Work and output arrays of the blob search for an image of this many pixels (shared,
-    overwritten by the next search)."""
-    import numpy as np
+class Buffers:
+    """Scratch arrays for an image of ``pixels`` pixels, and their addresses: ``image``,
+    ``noise`` (pixels each), ``work`` (2 pixels ints), ``out`` (8 pixels) for the blobs."""
 
-    return np.empty(2 * pixels, dtype=np.intc), np.empty(8 * pixels)
+    def __init__(self, pixels: int) -> None:
+        import numpy as np
+
+        self.image, self.noise = np.empty(pixels), np.empty(pixels)
+        self.work, self.out = np.empty(2 * pixels, dtype=np.intc), np.empty(8 * pixels)
+        self.image_at, self.noise_at = self.image.ctypes.data, self.noise.ctypes.data
+        self.work_at, self.out_at = self.work.ctypes.data, self.out.ctypes.data
+
+
+@functools.cache
+def buffers(pixels: int) -> Buffers:
+    """The shared :class:`Buffers` of this size (overwritten by the next use)."""
+    return Buffers(pixels)
 
 
 @functools.cache

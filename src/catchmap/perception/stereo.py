@@ -114,6 +114,7 @@ class StereoVision:
             for name in cameras
         ]
         self.names = cameras
+        self._packed_at = [cam.packed.ctypes.data for cam in self.cameras]  # for vision.c
         self.rng = np.random.default_rng(config.seed)
         self.ball_geom = sim.model.geom("ball").id
         self.backgrounds = [
@@ -161,7 +162,7 @@ class StereoVision:
         if lib is not None and not self._occluded(cam, p):
             discs = np.empty((cfg.blur_samples, 3))
             n = lib.cm_discs(
-                cam.packed.ctypes.data,
+                self._packed_at[k],
                 p.ctypes.data,
                 v.ctypes.data,
                 cfg.exposure_s,

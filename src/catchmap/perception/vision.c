@@ -14,12 +14,14 @@
 /* The window [v0, v0 + rows) x [u0, u0 + cols) of an image (already clipped to it): the
  * background's pixels (bg points at the window's first, rows bg_stride apart; NULL: black),
  * plus 1/n times each of the n discs' coverage (u, v, rho) counted on s x s sub-pixel
- * samples, plus the noise (rows x cols, NULL: none). */
+ * samples, plus sigma times the standard normal noise (rows x cols, NULL: none), added as
+ * 0 + sigma z, which is what NumPy's normal(0, sigma) draws from the same z. */
 enum { MAX_BOX = 256, MAX_SUPERSAMPLE = 16 };
 
 /* Returns 1, or 0 (out unfinished) for a disc box or supersampling beyond the bounds. */
 int cm_window(double *out, int rows, int cols, int u0, int v0, const double *bg,
-               int bg_stride, const double *discs, int n, int s, const double *noise)
+              int bg_stride, const double *discs, int n, int s, double sigma,
+              const double *noise)
 {
     for (int r = 0; r < rows; r++)
         for (int c = 0; c < cols; c++)
@@ -66,7 +68,7 @@ int cm_window(double *out, int rows, int cols, int u0, int v0, const double *bg,
         }
     }
     if (noise)
-        for (int i = 0; i < rows * cols; i++) out[i] += noise[i];
+        for (int i = 0; i < rows * cols; i++) out[i] += 0.0 + sigma * noise[i];
     return 1;
 }
 
@@ -90,22 +92,22 @@ int cm_blobs(const double *img, int rows, int cols, double threshold, double ou,
 {
     int *label = work, *parent = work + rows * cols;
     int n = 0;
-    for (int i = 0; i < rows * cols; i++) {
-        label[i] = -1;
-        if (!(img[i] > threshold)) continue;
-        const int r = i / cols, c = i % cols;
-        const int up = r > 0 ? label[i - cols] : -1, left = c > 0 ? label[i - 1] : -1;
-        if (up < 0 && left < 0) {
-            parent[n] = n;
-            label[i] = n++;
-        } else if (up < 0 || left < 0) {
-            label[i] = up < 0 ? left : up;
-        } else {
-            const int a = find_root(parent, up), b = find_root(parent, left);
-            if (a != b) parent[a > b ? a : b] = a < b ? a : b;
-            label[i] = up;
+    for (int r = 0, i = 0; r < rows; r++)
+        for (int c = 0; c < cols; c++, i++) {
+            label[i] = -1;
+            if (!(img[i] > threshold)) continue;
+            const int up = r > 0 ? label[i - cols] : -1, left = c > 0 ? label[i - 1] : -1;
+            if (up < 0 && left < 0) {
+                parent[n] = n;
+                label[i] = n++;
+            } else if (up < 0 || left < 0) {
+                label[i] = up < 0 ? left : up;
+            } else {
+                const int a = find_root(parent, up), b = find_root(parent, left);
+                if (a != b) parent[a > b ? a : b] = a < b ? a : b;
+                label[i] = up;
+            }
         }
-    }
     /* Provisional labels are created in raster order and every union keeps the smaller
      * root, so a component's root is its first pixel's label: number the roots in turn. */
     int blobs = 0;
@@ -120,19 +122,20 @@ int cm_blobs(const double *img, int rows, int cols, double threshold, double ou,
     }
     double *last_col = m00 + blobs;
     for (int b = 0; b < blobs; b++) last_col[b] = -1.0;
-    for (int i = 0; i < rows * cols; i++) {
-        if (label[i] < 0) continue;
-        const int b = number[label[i]], r = i / cols, c = i % cols;
-        const double w = img[i];
-        m00[b] += w;
-        out[6 * b] += w * ((double)c + 0.5);
-        out[6 * b + 1] += w * ((double)r + 0.5);
-        out[6 * b + 2] += 1.0;
-        if (r < out[6 * b + 3]) out[6 * b + 3] = r;
-        if (r > out[6 * b + 5]) out[6 * b + 5] = r;
-        if (c < out[6 * b + 4]) out[6 * b + 4] = c;
-        if (c > last_col[b]) last_col[b] = c;
-    }
+    for (int r = 0, i = 0; r < rows; r++)
+        for (int c = 0; c < cols; c++, i++) {
+            if (label[i] < 0) continue;
+            const int b = number[label[i]];
+            const double w = img[i];
+            m00[b] += w;
+            out[6 * b] += w * ((double)c + 0.5);
+            out[6 * b + 1] += w * ((double)r + 0.5);
+            out[6 * b + 2] += 1.0;
+            if (r < out[6 * b + 3]) out[6 * b + 3] = r;
+            if (r > out[6 * b + 5]) out[6 * b + 5] = r;
+            if (c < out[6 * b + 4]) out[6 * b + 4] = c;
+            if (c > last_col[b]) last_col[b] = c;
+        }
     for (int b = 0; b < blobs; b++) {
         const double box = (out[6 * b + 5] + 1 - out[6 * b + 3]) *
                            (last_col[b] + 1 - out[6 * b + 4]);
@@ -147,10 +150,11 @@ int cm_blobs(const double *img, int rows, int cols, double threshold, double ou,
  * look at a window in one call. image: rows x cols scratch. Returns the number of blobs, or
  * -1 where cm_window refused (nothing drawn into `out`). */
 int cm_window_blobs(double *image, int rows, int cols, int u0, int v0, const double *bg,
-                    int bg_stride, const double *discs, int n, int s, const double *noise,
-                    double threshold, int *work, double *out)
+                    int bg_stride, const double *discs, int n, int s, double sigma,
+                    const double *noise, double threshold, int *work, double *out)
 {
-    if (!cm_window(image, rows, cols, u0, v0, bg, bg_stride, discs, n, s, noise)) return -1;
+    if (!cm_window(image, rows, cols, u0, v0, bg, bg_stride, discs, n, s, sigma, noise))
+        return -1;
     return cm_blobs(image, rows, cols, threshold, u0, v0, work, out);
 }
 
