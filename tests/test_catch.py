@@ -123,3 +123,42 @@ def test_a_recorded_throw_with_missing_samples_is_caught(default_throw, tmp_path
     assert recorded.v_release is None
     record = run_throw(recorded, vision="ideal")
     assert record.success, record.reason
+
+
+def _tracking(controller, robot):
+    """The controller a few cycles into tracking the default throw, from the ready pose."""
+    throw = generate_throws(1, seed=0)[0]
+    joints = JointState(Q_READY.copy(), np.zeros(4))
+    for k in range(3):
+        p, v = throw.p_world[k], throw.v_release
+        command = controller.step(0.001 * k, BallState(0.001 * k, p, v, acceleration(v)), joints)
+    assert command.phase == "track" and controller.hand.t_close_s is None
+    return joints
+
+
+@pytest.mark.parametrize("out_of_palm, caught_there", [(-0.01, True), (0.0, True), (0.03, False)])
+def test_a_ball_seen_on_the_palm_before_the_surface_is_caught_there(out_of_palm, caught_there):
+    robot = Robot()
+    controller = CatchController(robot, load_default_mapping(robot))
+    joints = _tracking(controller, robot)
+    origin, axes = robot.catch_pose(joints.q)
+    # At the catch frame (or pressed into the palm), 2 cm off the palm's axis, at rest.
+    p = origin + out_of_palm * axes[:, 2] + 0.02 * axes[:, 0]
+    ball = BallState(0.003, p, np.zeros(3), acceleration(np.zeros(3)))
+    command = controller.step(0.003, ball, joints)
+    assert (controller.hand.t_close_s is not None) == caught_there
+    assert (command.phase in ("follow", "brake")) == caught_there
+    assert (command.catch_fraction == 1.0) if caught_there else command.catch_fraction is None
+
+
+def test_a_ball_beside_the_palm_or_with_the_rule_off_is_not_caught_there():
+    robot = Robot()
+    for config, offset in ((ControllerConfig(), 0.05), (ControllerConfig(on_palm_m=0.0), 0.0)):
+        controller = CatchController(robot, load_default_mapping(robot), config)
+        joints = _tracking(controller, robot)
+        origin, axes = robot.catch_pose(joints.q)
+        ball = BallState(0.003, origin + offset * axes[:, 1], np.zeros(3), np.zeros(3))
+        command = controller.step(0.003, ball, joints)
+        # The mapping goes on (or gives up on a ball that jumped): no catch is declared.
+        assert command.catch_fraction is None and controller.hand.t_close_s is None
+        assert command.phase != "follow"

@@ -98,6 +98,13 @@ class Robot:
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.catch_frame].translation.copy()
 
+    def catch_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The catch frame in the world: its origin l(q) [m], shape (3,), and its axes,
+        shape (3, 3), the third along the palm's normal (out of the palm)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        frame = self.data.oMf[self.catch_frame]
+        return frame.translation.copy(), frame.rotation.copy()
+
     def catch_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Linear Jacobian ∂l/∂q of the catch point in the world frame [m/rad], shape (3, nq)."""
         J = pin.computeFrameJacobian(

@@ -63,6 +63,11 @@ class ControllerConfig:
             a joint's torque limit (a start correction too large for the arm: the ball first
             seen too close to the catching surface) is declined: the arm brakes, and the
             failure says ``declined`` (learning excludes such throws by the same measure).
+        on_palm_m: a ball seen on the palm before the catching surface (no farther out of
+            the palm than the catch frame holds it, and within this of the palm's axis)
+            is caught there: the hand closes and the follow-through begins [m]. A steep or
+            slow flight can meet the palm before the elbow reaches q_α; tracking on would
+            let the ball hop off the open hand. 0 disables it.
     """
 
     kp: tuple[float, ...] = (2500.0, 2500.0, 900.0, 900.0)
@@ -78,6 +83,7 @@ class ControllerConfig:
     hand: bool = True
     lost_ball_s: float = 0.03
     decline_ratio: float = 3.0
+    on_palm_m: float = 0.03
 
 
 class CatchController:
@@ -258,6 +264,11 @@ class CatchController:
         return st.q, st.qd, st.tau, s, _time_to(s, st.qd_c[spec.elbow])
 
     def _track(self, time_s, ball, q, qd):
+        if self._s_prev is not None and self._on_palm(ball.p, q):
+            self.hand.close_now(time_s)
+            self.t_catch_s, self._catch_fraction = time_s, 1.0
+            self._begin_follow(q, qd)
+            return None
         cycle = self._mapping_cycle(time_s, ball, q, qd)
         if cycle is None:
             return None
@@ -285,6 +296,19 @@ class CatchController:
             self._begin_follow(q, qd)
             return None
         return self._track_command(q, qd)
+
+    def _on_palm(self, p_ball, q) -> bool:
+        """Whether the ball, as seen, is on the palm: no farther out along the palm's
+        normal than the catch frame (where a held ball's centre sits) and within
+        ``on_palm_m`` of the palm's axis."""
+        if not self.config.on_palm_m > 0:
+            return False
+        origin, axes = self.robot.catch_pose(q)
+        offset = p_ball - origin
+        out = float(axes[:, 2] @ offset)
+        return (
+            out <= 0.0 and float(np.linalg.norm(offset - out * axes[:, 2])) <= self.config.on_palm_m
+        )
 
     def _track_command(self, q, qd) -> Command:
         q_d, qd_d, tau_d = self._last

@@ -36,8 +36,13 @@ class Hand:
         """Start closing when the catch is due within the fingers' closing time (and lead)."""
         if self.t_close_s is None and self.enabled:
             if time_to_catch_s <= self.closing_time_s + self.close_lead_s:
-                self.t_close_s = time_s
-                self._goal = self.fingers_closed.copy()
+                self.close_now(time_s)
+
+    def close_now(self, time_s: float) -> None:
+        """Start closing now (the ball is already in the hand)."""
+        if self.t_close_s is None and self.enabled:
+            self.t_close_s = time_s
+            self._goal = self.fingers_closed.copy()
 
     def targets(self) -> np.ndarray:
         """This cycle's finger targets [rad], one step nearer the goal pose."""

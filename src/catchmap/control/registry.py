@@ -39,16 +39,16 @@ def _direct0(robot, learned, config):
     return CatchController(robot, unoptimized, config)
 
 
-def _predictive(robot, learned, config):
+def _predictive(robot, learned, config, once=False):
     from catchmap.control.predictive import PredictiveController
 
-    return PredictiveController(robot, learned, config)
+    # The rivals catch where their plan meets the surface, not on the palm before it (see
+    # PredictiveController): construct one directly to give it ``on_palm_m``.
+    return PredictiveController(robot, learned, dataclasses.replace(config, on_palm_m=0.0), once)
 
 
 def _predict_once(robot, learned, config):
-    from catchmap.control.predictive import PredictiveController
-
-    return PredictiveController(robot, learned, config, once=True)
+    return _predictive(robot, learned, config, once=True)
 
 
 CONTROLLERS: dict[str, Factory] = {
