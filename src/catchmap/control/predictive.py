@@ -17,8 +17,8 @@ limits, and the torque they leave is what coupling, gravity and tracking need.
 prediction changes, from the measured joints: the arm's tracking error is folded into the
 new plan rather than fought by the servo (re-planning from the reference instead caught 35
 of 40 paper throws, against 39). A new plan replaces the old only where it still arrives in
-time. ``once=True`` plans once, on the first ball it is given (the track confirmed), and
-never revises it: the open-loop interceptor. Everything else is the direct controller's: the
+time. ``once=True`` plans once, on the first ball it is given (the track confirmed) whose
+predicted flight reaches the surface, and never revises it: the open-loop interceptor. Everything else is the direct controller's: the
 limit shield, computed-torque tracking, the hand closing on the predicted catch time, the
 catch declared when the ball crosses the catching surface, the follow-through and the
 brake, the guard.
@@ -118,7 +118,8 @@ class PredictiveController(CatchController):
     Args:
         robot, learned, config, q_ready, dt_s: as :class:`CatchController` (``learned``
             gives the catching surface only: its α is not used).
-        once: plan once, on the first ball, and never revise it (``predict-once``).
+        once: plan once, on the first ball whose flight is predicted to reach the surface,
+            and never revise it (``predict-once``).
         replan_s: re-plan at most this often while tracking [s] (0: every cycle).
         ball: the ball model the flight is predicted with.
     """
@@ -177,7 +178,8 @@ class PredictiveController(CatchController):
         self._acc_full = self.robot.tau_max / np.diag(self.robot.mass_matrix(q))
         inp.target_acceleration = [0.0] * n
         if not self._plan(time_s, ball, (*self._measured(q, qd), np.zeros(n))):
-            self._fail(q, qd, "predicted: the flight does not reach the catching surface")
+            # No crossing predicted from this estimate (an early one can miss the surface
+            # by its velocity's error): wait, and predict again from the next.
             return
         self.t0_s = self._t_ball = time_s
         self.phase = "track"
