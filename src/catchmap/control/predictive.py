@@ -18,10 +18,10 @@ prediction changes, from the measured joints: the arm's tracking error is folded
 new plan rather than fought by the servo (re-planning from the reference instead caught 35
 of 40 paper throws, against 39). A new plan replaces the old only where it still arrives in
 time. ``once=True`` plans once, on the first ball it is given (the track confirmed) whose
-predicted flight reaches the surface, and never revises it: the open-loop interceptor. Everything else is the direct controller's: the
-limit shield, computed-torque tracking, the hand closing on the predicted catch time, the
-catch declared when the ball crosses the catching surface, the follow-through and the
-brake, the guard.
+predicted flight reaches the surface, and never revises it: the open-loop interceptor.
+Everything else is the direct controller's: the limit shield, computed-torque tracking,
+the hand closing on the predicted catch time, the catch declared when the ball crosses the
+catching surface, the follow-through and the brake, the guard.
 """
 
 from __future__ import annotations
