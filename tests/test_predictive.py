@@ -178,6 +178,22 @@ def test_predictive_catches_a_paper_throw_in_simulation():
     assert record.pos_error_m < 0.01 and record.rel_speed_mps < 1.0
 
 
+def test_a_first_estimate_that_misses_the_surface_does_not_end_the_throw():
+    from catchmap.ball.flight import acceleration
+
+    controller = PredictiveController(ROBOT, LEARNED)
+    joints = JointState(Q_READY.copy(), np.zeros(4))
+    throw = generate_throws(1, seed=0)[0]
+    p, v = throw.p_world[0], throw.v_release
+    # An early estimate whose velocity points away: its flight never meets the surface.
+    away = BallState(0.0, p, -v, acceleration(-v))
+    command = controller.step(0.0, away, joints)
+    assert command.phase == "wait" and controller.failure == "" and controller.t0_s is None
+    # The next estimate is the throw's own: the rival starts on it.
+    command = controller.step(0.001, BallState(0.001, p, v, acceleration(v)), joints)
+    assert command.phase == "track" and controller.t0_s == 0.001 and controller.crossing
+
+
 from test_safety import episodes  # noqa: E402  (the direct controller's fuzzing strategies)
 
 PREDICTIVE = PredictiveController(ROBOT, LEARNED)
