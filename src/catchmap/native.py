@@ -47,18 +47,25 @@ def build(source: Path, library: Path, flags: tuple[str, ...] = ("-O2",)) -> boo
     return True
 
 
-def compiled_source(name: str, text: str, flags: tuple[str, ...] = ("-O2",)) -> Path | None:
-    """The shared library of the C source ``text`` in the cache, compiled if missing; None
-    without a compiler or if it does not compile."""
+def cached_library(name: str, write_source, flags: tuple[str, ...] = ("-O2",)) -> Path | None:
+    """The shared library ``name`` (a file name stem that holds its key) in the cache,
+    built if missing from the C source that ``write_source(path)`` writes; None without a
+    compiler or if it does not compile."""
     if compiler() is None:
         return None
-    key = hashlib.sha256((text + " ".join(flags)).encode()).hexdigest()[:20]
     folder = cache_dir()
     folder.mkdir(parents=True, exist_ok=True)
-    library = folder / f"{name}_{key}.so"
+    library = folder / f"{name}.so"
     if library.exists():
         return library
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
-        source = Path(tmp) / f"{name}_{key}.c"
-        source.write_text(text)
+        source = Path(tmp) / f"{name}.c"
+        write_source(source)
         return library if build(source, library, flags) else None
+
+
+def compiled_source(name: str, text: str, flags: tuple[str, ...] = ("-O2",)) -> Path | None:
+    """The shared library of the C source ``text`` in the cache, compiled if missing; None
+    without a compiler or if it does not compile."""
+    key = hashlib.sha256((text + " ".join(flags)).encode()).hexdigest()[:20]
+    return cached_library(f"{name}_{key}", lambda path: path.write_text(text), flags)

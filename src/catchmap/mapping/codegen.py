@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 from pathlib import Path
 
 import casadi as ca
@@ -21,7 +20,7 @@ import numpy as np
 
 from catchmap.arm.symbolic import frame_position, rnea
 from catchmap.mapping.mapping import Mapping
-from catchmap.native import build, cache_dir, compiler
+from catchmap.native import cached_library
 
 NEWTON_STEPS = 4
 _INPUTS = ("r", "rd", "rdd", "alpha", "q_warm")
@@ -118,16 +117,10 @@ def cycle_key(function: ca.Function) -> str:
 
 def compile_function(function: ca.Function, key: str) -> Path | None:
     """The shared library of ``function`` in the cache, compiled if missing; None without gcc."""
-    if compiler() is None:
-        return None
-    folder = cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
-    library = folder / f"{function.name()}_{key}.so"
-    if library.exists():
-        return library
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:
-        source = Path(tmp) / f"{function.name()}_{key}.c"
+
+    def generate(source: Path) -> None:
         gen = ca.CodeGenerator(source.name, {"with_header": False})
         gen.add(function)
-        gen.generate(str(Path(tmp)) + os.sep)
-        return library if build(source, library) else None
+        gen.generate(str(source.parent) + os.sep)
+
+    return cached_library(f"{function.name()}_{key}", generate)

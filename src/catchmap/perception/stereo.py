@@ -159,7 +159,9 @@ class StereoVision:
         p, v = self.sim.ball_position(), self.sim.ball_velocity()
         discs = []
         lib = native.library()
-        if lib is not None and not self._occluded(cam, p):
+        if self._occluded(cam, p):
+            pass  # the arm or hand hides the ball: no disc
+        elif lib is not None:
             discs = np.empty((cfg.blur_samples, 3))
             n = lib.cm_discs(
                 self._packed_at[k],
@@ -171,7 +173,7 @@ class StereoVision:
                 discs.ctypes.data,
             )
             discs = discs[:n]
-        elif lib is None and not self._occluded(cam, p):
+        else:
             for j in range(cfg.blur_samples):
                 lag = cfg.exposure_s * (j / max(cfg.blur_samples - 1, 1))
                 disc = projected_disc(cam, p - v * lag, radius)
