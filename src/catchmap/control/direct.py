@@ -34,6 +34,10 @@ from catchmap.mapping.learned import LearnedMapping
 from catchmap.mapping.mapping import Mapping
 from catchmap.mapping.start import start_correction
 
+# One cycle's output inside the controller: (τ, finger targets, q_d, q̇_d); the guard's
+# Command adds the phase and the events.
+_Output = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
 
 @dataclass(frozen=True)
 class ControllerConfig:
@@ -116,6 +120,7 @@ class CatchController:
         self.mapping = Mapping(robot, learned.spec)
         self.q_ready = np.asarray(q_ready, dtype=float)
         self.dt_s = dt_s
+        self._tau_max = robot.tau_max.tolist()
         self.servo = Servo(np.array(config.kp), np.array(config.kd), robot.tau_max)
         self.hand = Hand(
             config.fingers_open,
@@ -187,20 +192,13 @@ class CatchController:
 
     def _guarded_step(self, time_s: float, ball: BallState | None, joints: JointState):
         started = self.t0_s is None
-        command = self._step(time_s, ball, joints.q, joints.qd)
+        tau, fingers, q_des, qd_des = self._step(time_s, ball, joints.q, joints.qd)
         fraction, self._catch_fraction = self._catch_fraction, None
-        return Command(
-            command.tau,
-            command.q_fingers,
-            self.phase,
-            command.q_des,
-            command.qd_des,
-            started and self.t0_s is not None,
-            fraction,
-            self.failure,
-        )
+        started = started and self.t0_s is not None
+        return Command(tau, fingers, self.phase, q_des, qd_des, started, fraction, self.failure)
 
-    def _step(self, time_s, ball, q, qd) -> Command:
+    def _step(self, time_s, ball, q, qd) -> _Output:
+        """This cycle's (τ, finger targets, q_d, q̇_d), the phase moved on as it ends."""
         if self.phase == "wait" and ball is not None and ball.valid:
             self._start(time_s, ball, q, qd)
         if self.phase == "track":
@@ -274,8 +272,10 @@ class CatchController:
             return None
         q_d, qd_d, tau_d, s, time_to_catch = cycle
         self._t_ball = time_s
-        demand = np.abs(tau_d) / self.robot.tau_max
-        if not np.max(demand) <= self.config.decline_ratio:
+        ratio = self.config.decline_ratio
+        demands = zip(tau_d.tolist(), self._tau_max, strict=True)
+        if not all(abs(x) / m <= ratio for x, m in demands):
+            demand = np.abs(tau_d) / self.robot.tau_max
             joint = int(np.nanargmax(demand)) + 1
             self._fail(
                 q,
@@ -310,13 +310,13 @@ class CatchController:
             out <= 0.0 and float(np.linalg.norm(offset - out * axes[:, 2])) <= self.config.on_palm_m
         )
 
-    def _track_command(self, q, qd) -> Command:
+    def _track_command(self, q, qd) -> _Output:
         q_d, qd_d, tau_d = self._last
         ref, shaped = self.shield.shape(Reference(q_d, qd_d, self._qdd_des), q, qd)
         if shaped:
             tau_d = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
         tau = self.servo.torque(tau_d, ref.q, ref.qd, q, qd)
-        return Command(tau, self.hand.targets(), "track", ref.q, ref.qd)
+        return tau, self.hand.targets(), ref.q, ref.qd
 
     # --- after the catch -----------------------------------------------------------------
 
@@ -351,20 +351,19 @@ class CatchController:
         self._qdd_des = ref.qdd
         return self._reference_command(time_s, ref, q, qd)
 
-    def _braking(self, time_s, q, qd) -> Command:
+    def _braking(self, time_s, q, qd) -> _Output:
         return self._reference_command(time_s, self._phase_object.reference(), q, qd)
 
-    def _reference_command(self, time_s, ref: Reference, q, qd) -> Command:
+    def _reference_command(self, time_s, ref: Reference, q, qd) -> _Output:
         """Computed torque on a phase's reference; at the phase's end, rest begins."""
-        name = self._phase_object.name
         ref, _ = self.shield.shape(ref, q, qd)
         if self._phase_object.finished:
             self.phase, self.t_rest_s, self._hold_q = "hold", time_s, ref.q
         tau_ff = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
         tau = self.servo.torque(tau_ff, ref.q, ref.qd, q, qd)
-        return Command(tau, self.hand.targets(), name, ref.q, ref.qd)
+        return tau, self.hand.targets(), ref.q, ref.qd
 
-    def _hold(self, q, qd) -> Command:
+    def _hold(self, q, qd) -> _Output:
         zero = np.zeros(self.robot.nq)
         ref, shaped = self.shield.shape(Reference(self._hold_q, zero, zero), q, qd)
         if shaped:
@@ -372,7 +371,7 @@ class CatchController:
         else:
             tau_ff = self.robot.gravity(q)
         tau = self.servo.torque(tau_ff, ref.q, ref.qd, q, qd)
-        return Command(tau, self.hand.targets(), self.phase, ref.q.copy(), ref.qd)
+        return tau, self.hand.targets(), ref.q.copy(), ref.qd
 
     def _fail(self, q, qd, why: str) -> None:
         self.failure = why

@@ -25,15 +25,35 @@ MAX_BALL_ACCEL_MPS2 = 1000.0
 # A joint angle or speed beyond these is a sensor fault: [rad], [rad/s].
 MAX_JOINT_ANGLE_RAD = 2 * np.pi
 MAX_JOINT_SPEED_RAD_S = 200.0
+_FLOAT = np.dtype(float)
 
 
 def _bounded(x, n: int, bound: float) -> np.ndarray | None:
     """``x`` as ``n`` floats if every ``|x_i| <= bound`` (so every one finite), else None."""
-    try:
-        values = np.asarray(x, dtype=float).reshape(n)
-    except (TypeError, ValueError, AttributeError):
-        return None
-    return values if np.abs(values).max() <= bound else None  # False for NaN
+    if type(x) is np.ndarray and x.dtype == _FLOAT and x.shape == (n,):
+        values = x  # what np.asarray(x, dtype=float).reshape(n) would give, without its cost
+    else:
+        try:
+            values = np.asarray(x, dtype=float).reshape(n)
+        except (TypeError, ValueError, AttributeError):
+            return None
+    return values if _within(values.tolist(), bound) else None
+
+
+def _within(values: list, bound: float) -> bool:
+    """Whether every float is finite and within ``±bound`` (False for NaN)."""
+    return all(map(math.isfinite, values)) and -bound <= min(values) and max(values) <= bound
+
+
+def _finite(x: np.ndarray) -> bool:
+    """Whether every element is finite (``np.isfinite(x).all()`` for a small array)."""
+    return all(map(math.isfinite, x.ravel().tolist()))
+
+
+def _clipped(values: list, bounds: list) -> np.ndarray:
+    """Finite floats clipped to their (low, high) bounds, as ``np.minimum(np.maximum(x,
+    low), high)`` gives them."""
+    return np.array([min(max(x, low), high) for x, (low, high) in zip(values, bounds, strict=True)])
 
 
 def sane_ball(ball: BallState | None) -> BallState | None:
@@ -49,6 +69,9 @@ def sane_ball(ball: BallState | None) -> BallState | None:
         return None
     if p is None or v is None or a is None or not math.isfinite(t):
         return None
+    same = p is ball.p and v is ball.v and a is ball.a and t is ball.t_s
+    if same and type(ball) is BallState and ball.valid is True:
+        return ball  # already what it would be rebuilt as
     return BallState(t, p, v, a, True)
 
 
@@ -83,6 +106,12 @@ class Guard:
         self.kd = np.asarray(kd, dtype=float)
         self.finger_low, self.finger_high = (np.asarray(x, dtype=float) for x in finger_range)
         self.q_safe = np.asarray(q_safe, dtype=float)
+        tau_max = np.asarray(robot.tau_max, dtype=float)
+        self._tau_bounds = list(zip((-tau_max).tolist(), tau_max.tolist(), strict=True))
+        self._finger_bounds = list(
+            zip(self.finger_low.tolist(), self.finger_high.tolist(), strict=True)
+        )
+        self._n_fingers = self.finger_low.shape
         self.reset()
 
     def reset(self) -> None:
@@ -103,7 +132,9 @@ class Guard:
         if self.fault:
             return self._safe(t, q, qd)
         try:
-            command = self.controller.step(t, sane_ball(ball), JointState(q, qd))
+            if not (type(joints) is JointState and q is joints.q and qd is joints.qd):
+                joints = JointState(q, qd)
+            command = self.controller.step(t, sane_ball(ball), joints)
             command = self._checked(command)
         except Exception as exc:  # the control loop must go on, safely
             self.fault = f"controller raised {type(exc).__name__}: {exc}"
@@ -116,28 +147,27 @@ class Guard:
             t = float(time_s)
         except (TypeError, ValueError):
             t = float("nan")
-        if self._t_last is not None and not (np.isfinite(t) and t > self._t_last):
+        if self._t_last is not None and not (math.isfinite(t) and t > self._t_last):
             t = self._t_last + self.dt_s
-        elif self._t_last is None and not np.isfinite(t):
+        elif self._t_last is None and not math.isfinite(t):
             t = 0.0
         self._t_last = t
         return t
 
     def _checked(self, command: Command) -> Command:
         """The command, or an exception if it is not finite (the guard then takes over)."""
-        tau = np.asarray(command.tau, dtype=float).reshape(self.robot.nq)
-        fingers = np.asarray(command.q_fingers, dtype=float).reshape(self.finger_low.shape)
-        if not (np.isfinite(tau).all() and np.isfinite(fingers).all()):
+        tau = np.asarray(command.tau, dtype=float).reshape(self.robot.nq).tolist()
+        fingers = np.asarray(command.q_fingers, dtype=float).reshape(self._n_fingers).tolist()
+        if not (all(map(math.isfinite, tau)) and all(map(math.isfinite, fingers))):
             raise FloatingPointError("the command is not finite")
         # Copies: the command outlives the controller's buffers.
         q_des = np.array(command.q_des, dtype=float)
         qd_des = np.array(command.qd_des, dtype=float)
-        if not (np.isfinite(q_des).all() and np.isfinite(qd_des).all()):
+        if not (_finite(q_des) and _finite(qd_des)):
             q_des, qd_des = np.nan_to_num(q_des), np.nan_to_num(qd_des)
-        tau_max = self.robot.tau_max
         return Command(
-            np.minimum(np.maximum(tau, -tau_max), tau_max),
-            np.minimum(np.maximum(fingers, self.finger_low), self.finger_high),
+            _clipped(tau, self._tau_bounds),
+            _clipped(fingers, self._finger_bounds),
             command.phase,
             q_des,
             qd_des,

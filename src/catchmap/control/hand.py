@@ -31,6 +31,7 @@ class Hand:
         self.t_close_s = None
         self._target = self.fingers_open.copy()
         self._goal = self._target.copy()
+        self._settled = False
 
     def close_if_due(self, time_s: float, time_to_catch_s: float) -> None:
         """Start closing when the catch is due within the fingers' closing time (and lead)."""
@@ -43,9 +44,13 @@ class Hand:
         if self.t_close_s is None and self.enabled:
             self.t_close_s = time_s
             self._goal = self.fingers_closed.copy()
+            self._settled = False
 
     def targets(self) -> np.ndarray:
         """This cycle's finger targets [rad], one step nearer the goal pose."""
-        step = self.step_rad
-        self._target += np.clip(self._goal - self._target, -step, step)
+        if not self._settled:
+            step = self.step_rad
+            self._target += np.clip(self._goal - self._target, -step, step)
+            # At the goal, the step would add zeros: skip it from now on.
+            self._settled = self._target.tolist() == self._goal.tolist()
         return self._target.copy()

@@ -123,6 +123,10 @@ class LimitShield:
         self.engaged = np.zeros(len(self.low), dtype=bool)
         self.stopping, self.stopped_for = False, None
         self._braking = self.decel
+        # The limits as floats, for the common cycle's check (:meth:`_passes`).
+        self._ref_limits = [x.tolist() for x in (self.decel, self.low, self.high)]
+        self._arm_limits = [x.tolist() for x in (self.arm_decel, self.arm_low, self.arm_high)]
+        self._qd_max = self.qd_max.tolist()
 
     def safe(self, q: np.ndarray, qd: np.ndarray, decel=None, low=None, high=None) -> np.ndarray:
         """Per joint: inside ``[low, high]`` (default: the references' limits) and able to
@@ -136,6 +140,10 @@ class LimitShield:
     def shape(self, ref: Reference, q=None, qd=None) -> tuple[Reference, bool]:
         """The reference to track, and whether it differs from ``ref``; ``q``, ``qd``: the
         measured joints, checked too when given."""
+        if self._passes(ref, q, qd):
+            self._braking, self.stopping = self.decel, False
+            self._last = ref
+            return ref, False
         last = self._last
         changed = not (np.abs(ref.qd) <= self.qd_max).all()
         if changed:
@@ -165,6 +173,19 @@ class LimitShield:
         )
         self._last = Reference(q, qd, qdd)
         return self._last, True
+
+    def _passes(self, ref: Reference, q, qd) -> bool:
+        """Whether the reference passes unchanged: no joint held, every speed within the
+        limits, the reference and the measured arm (when given) safe at the planned
+        decelerations (:meth:`safe`'s test on floats; the common cycle, without arrays)."""
+        if True in self.engaged.tolist():
+            return False
+        ref_q, ref_qd = ref.q.tolist(), ref.qd.tolist()
+        if not all(-m <= v <= m for v, m in zip(ref_qd, self._qd_max, strict=True)):
+            return False
+        if not _all_safe(ref_q, ref_qd, *self._ref_limits):
+            return False
+        return q is None or _all_safe(q.tolist(), qd.tolist(), *self._arm_limits)
 
     def _arm_stop(self, q, qd) -> np.ndarray | None:
         """None where the measured arm can stop inside its limits; else the deceleration
@@ -218,3 +239,13 @@ class LimitShield:
         q1 = np.clip(q1, self.low, self.high)
         qd1 = np.where(clipped, 0.0, qd1)
         return q1, qd1, (qd1 - qd0) / dt
+
+
+def _all_safe(q: list, qd: list, decel: list, low: list, high: list) -> bool:
+    """:meth:`LimitShield.safe` for every joint, on floats: the same braking distance,
+    operation for operation (False where anything is NaN, as there)."""
+    for x, v, a, lo, hi in zip(q, qd, decel, low, high, strict=True):
+        stopped_at = x + v * abs(v) / (2.0 * a)
+        if not (lo <= x <= hi and lo <= stopped_at <= hi):
+            return False
+    return True

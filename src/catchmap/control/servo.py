@@ -45,4 +45,5 @@ class Servo:
             q_ref, qd_ref: the reference; q, qd: the measured joints.
         """
         tau = tau_ff + self.kp * (q_ref - q) + self.kd * (qd_ref - qd)
-        return np.clip(tau, -self.tau_max, self.tau_max)
+        tau_max = self.tau_max
+        return np.minimum(np.maximum(tau, -tau_max), tau_max)  # np.clip, without its dispatch

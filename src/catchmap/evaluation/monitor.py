@@ -193,11 +193,14 @@ class Monitor:
 
     def _cage_step(self, t: float, on_hand: bool) -> None:
         """From the first hand contact on: does the ball stay in the cage, and in touch?"""
-        caged = self.cage.contains(self.sim)
-        self.stayed_caged &= caged
+        # Once the ball has left the cage and been held, no later step changes either.
+        if self.stayed_caged or not self.ever_held:
+            caged = self.cage.contains(self.sim)
+            self.stayed_caged &= caged
         if on_hand:
             self._t_last_hand = t
-            self.ever_held |= caged and self.cage.closed(self.sim)
+            if not self.ever_held:  # held once is held: the fingers need not be read again
+                self.ever_held = caged and self.cage.closed(self.sim)
         else:
             self.longest_gap_s = max(self.longest_gap_s, t - self._t_last_hand)
 
