@@ -3,6 +3,7 @@ a throw's ball state on a regular grid."""
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -22,7 +23,13 @@ def acceleration(
     k_M ω × v with the ball's (constant) spin ω; plus ``extra`` (e.g. a gust) [m/s²].
     """
     v = np.asarray(v_world, dtype=float)
-    if v.shape == (3,) and (extra is None or np.shape(extra) == (3,)):
+    if v.shape == (3,) and extra is None:
+        try:
+            accel = _accel_of(ball)
+        except TypeError:  # a ball that cannot be hashed (e.g. its spin given as a list)
+            accel = _Accel(ball, None)
+        return np.array(accel(*v.tolist()))
+    if v.shape == (3,) and np.shape(extra) == (3,):
         return np.array(_Accel(ball, extra)(*v.tolist()))
     speed = np.linalg.norm(v, axis=-1, keepdims=True)
     a = -ball.drag_per_speed2 * speed * v
@@ -81,6 +88,12 @@ def integrate_flight(
             v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         ps[k], vs[k] = p, v
     return np.arange(n + 1) * dt_s, ps, vs
+
+
+@functools.lru_cache(maxsize=32)
+def _accel_of(ball: BallParams) -> _Accel:
+    """The :class:`_Accel` of one ball without an extra acceleration, made once."""
+    return _Accel(ball, None)
 
 
 class _Accel:
@@ -200,8 +213,8 @@ def fly(throw: Throw, duration_s: float, dt_s: float = 1e-3) -> FlightStates:
     """A generated throw's true flight from its release state: its own ball (drag, mass,
     radius, spin), its gust and its deflection, sampled every ``dt_s`` for ``duration_s``
     (see :func:`fly_many`)."""
-    t, p, v, a = fly_many([throw], duration_s, dt_s)
-    return FlightStates(t + float(throw.t_s[0]), p[:, 0], v[:, 0], a[:, 0])
+    t, p, v, a = _fly_one(throw, round(duration_s / dt_s), dt_s)
+    return FlightStates(t + float(throw.t_s[0]), p, v, a)
 
 
 def fly_many(throws: list[Throw], duration_s: float, dt_s: float = 1e-3):
@@ -261,6 +274,55 @@ def fly_many(throws: list[Throw], duration_s: float, dt_s: float = 1e-3):
             p = p + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
             v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
     return np.arange(n + 1) * dt_s, ps, vs, accs
+
+
+def _fly_one(throw: Throw, n: int, dt_s: float):
+    """:func:`fly_many` of one throw on floats, operation for operation the same (every
+    sum in the same order, a zero added where the array form adds one), bit for bit,
+    without arrays per operation: (t_s, p, v, a) with shapes (n+1,) and (n+1, 3)."""
+    h = dt_s / 4
+    hh, h6 = 0.5 * h, h / 6.0
+    ball = throw.ball or DEFAULT_BALL
+    k, g = -ball.drag_per_speed2, -ball.gravity
+    k_mag = ball.magnus_per_spin
+    w0, w1, w2 = (float(x) for x in np.asarray(ball.spin, dtype=float))
+    gust, gust_on, turn, rotation = _events([throw], n, dt_s)
+    gust, rotation, turn = gust[0].tolist(), rotation[0].tolist(), int(turn[0])
+    on = gust_on[:, 0].tolist()
+
+    def accel(v, e):
+        x, y, z = v
+        c = k * math.sqrt((x * x + z * z) + y * y)  # as NumPy's einsum pairs the three
+        a = [(c * x + 0.0) + e[0], (c * y + 0.0) + e[1], (c * z + g) + e[2]]
+        if k_mag:
+            a = [
+                a[0] + k_mag * (w1 * z - w2 * y),
+                a[1] + k_mag * (w2 * x - w0 * z),
+                a[2] + k_mag * (w0 * y - w1 * x),
+            ]
+        return a
+
+    p = [float(x) for x in np.asarray(throw.p_world[0], dtype=float)]
+    v = [float(x) for x in np.asarray(throw.v_release, dtype=float)]
+    ps, vs, accs = [], [], []
+    for step in range(n + 1):
+        if step == turn:
+            v = [(r[0] * v[0] + r[2] * v[2]) + r[1] * v[1] for r in rotation]  # as einsum
+        extra = gust if on[step] else (0.0, 0.0, 0.0)
+        ps.append(p), vs.append(v), accs.append(accel(v, extra))
+        if step == n:
+            break
+        for _ in range(4):
+            a1 = accel(v, extra)
+            v2 = [v[i] + hh * a1[i] for i in range(3)]
+            a2 = accel(v2, extra)
+            v3 = [v[i] + hh * a2[i] for i in range(3)]
+            a3 = accel(v3, extra)
+            v4 = [v[i] + h * a3[i] for i in range(3)]
+            a4 = accel(v4, extra)
+            p = [p[i] + h6 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]) for i in range(3)]
+            v = [v[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]) for i in range(3)]
+    return np.arange(n + 1) * dt_s, np.array(ps), np.array(vs), np.array(accs)
 
 
 def _events(throws: list[Throw], n: int, dt_s: float):

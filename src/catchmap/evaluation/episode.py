@@ -21,6 +21,7 @@ from catchmap.control.types import Controller, JointState
 from catchmap.errors import MappingError, UnreachableThrow
 from catchmap.evaluation.monitor import Monitor
 from catchmap.evaluation.record import Log, ThrowRecord
+from catchmap.mapping.fast import FastTrace
 from catchmap.mapping.mapping import Mapping
 from catchmap.mapping.trace import catch_feasibility
 from catchmap.perception.pipeline import IdealVision, make_pipeline
@@ -39,6 +40,8 @@ class Rig:
             analysis of the throw, not something the controller sees).
         sensor: ``IdealVision`` or a ``VisionPipeline`` on ``sim``. vision: its mode.
         ball: the nominal ball's parameters. q_start: the arm's pose at the start [rad].
+        trace: a :class:`catchmap.mapping.fast.FastTrace` of ``mapping`` (compiled) for
+            the feasibility analysis; None: the reference mapping solves it.
     """
 
     robot: Robot
@@ -49,6 +52,7 @@ class Rig:
     vision: str
     ball: BallParams = DEFAULT_BALL
     q_start: np.ndarray = field(default_factory=Q_READY.copy)
+    trace: object | None = None
 
 
 def build_rig(
@@ -92,7 +96,8 @@ def build_rig(
     else:
         sensor = make_pipeline(sim, vision, vision_config, estimator_config, ball)
     mapping = Mapping(robot, learned.spec)
-    return Rig(robot, sim, controller, mapping, sensor, vision, ball, np.asarray(q_start))
+    trace = FastTrace(mapping)
+    return Rig(robot, sim, controller, mapping, sensor, vision, ball, np.asarray(q_start), trace)
 
 
 def _feasibility(rig: Rig, throw: Throw):
@@ -104,7 +109,8 @@ def _feasibility(rig: Rig, throw: Throw):
         UnreachableThrow: the flight never crosses the catching surface.
     """
     try:
-        return catch_feasibility(rig.mapping, flight_states(throw, rig.ball), throw.name)
+        states = flight_states(throw, rig.ball)
+        return catch_feasibility(rig.mapping, states, throw.name, rig.trace)
     except MappingError:
         return None
 

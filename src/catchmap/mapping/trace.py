@@ -146,12 +146,15 @@ class Feasibility:
         return f"catch needs |q̇| = ({speeds}) rad/s = ({ratios}) of the speed limits: {verdict}"
 
 
-def catch_feasibility(mapping: Mapping, states: FlightStates, name: str = "") -> Feasibility:
+def catch_feasibility(
+    mapping: Mapping, states: FlightStates, name: str = "", fast=None
+) -> Feasibility:
     """The joint velocity a throw's catch requires, against the arm's velocity limits.
 
     Only q_c is solved along the flight (the same solves as :func:`trace_throw`, whose
-    rates the crossing does not need)."""
-    q_map, _, _ = _solve_along(mapping, states, name, None, rates=False)
+    rates the crossing does not need; with ``fast``, a :class:`catchmap.mapping.fast.FastTrace`
+    of the same mapping, in compiled code, as there)."""
+    q_map, _, _ = _solve_along(mapping, states, name, fast, rates=False)
     t_catch, r_catch, _, qd_catch, _ = _crossing(mapping, states, q_map)
     ratio = np.abs(qd_catch) / mapping.robot.qd_max
     return Feasibility(qd_catch, ratio, bool(np.all(ratio <= 1.0)), t_catch, r_catch)

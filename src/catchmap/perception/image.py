@@ -96,18 +96,24 @@ class Frame:
         discs or supersampling beyond its bounds."""
         lib = native.library()
         back, discs, s = self.background, self.discs, self.supersample
-        if lib is None or not _plain(back) or s > 16 or (len(discs) and discs[:, 2].max() > 126):
+        n = len(discs)
+        if lib is None or not _plain(back) or s > 16 or (n and max(discs[:, 2].tolist()) > 126):
             return None  # (MAX_SUPERSAMPLE, MAX_BOX in vision.c)
         buffers, stride = native.buffers(rows * cols), 0
         if back is not None:
             stride = back.shape[1]
-            back = back.ctypes.data + 8 * (v0 * stride + u0)
+            back = native.address(back) + 8 * (v0 * stride + u0)
         noise = None
         if self.noise > 0 and rows * cols:
             self.rng.standard_normal(out=buffers.noise)  # normal(0, σ) is 0 + σ z of these
             noise = buffers.noise_at
-        disc_data = discs.ctypes.data if len(discs) else None
-        return lib, buffers, (back, stride, disc_data, len(discs), s, self.noise, noise)
+        disc_data = None
+        if n and n <= len(buffers.discs):
+            buffers.discs[:n] = discs
+            disc_data = buffers.discs_at
+        elif n:
+            disc_data = discs.ctypes.data
+        return lib, buffers, (back, stride, disc_data, n, s, self.noise, noise)
 
 
 def _plain(background) -> bool:

@@ -43,6 +43,26 @@ class Buffers:
         self.work, self.out = np.empty(2 * pixels, dtype=np.intc), np.empty(8 * pixels)
         self.image_at, self.noise_at = self.image.ctypes.data, self.noise.ctypes.data
         self.work_at, self.out_at = self.work.ctypes.data, self.out.ctypes.data
+        self.discs = np.empty((MAX_DISCS, 3))  # a frame's discs, copied in
+        self.discs_at = self.discs.ctypes.data
+
+
+# The discs a frame's copy into :class:`Buffers` holds (more go by their own address).
+MAX_DISCS = 64
+# Addresses of long-lived arrays (the cameras' backgrounds), with the arrays kept alive so
+# that an id is never reused while it is here.
+_ADDRESSES: dict[int, tuple[object, int]] = {}
+
+
+def address(array) -> int:
+    """The data address of a long-lived array (looked up once: NumPy's costs microseconds)."""
+    known = _ADDRESSES.get(id(array))
+    if known is not None and known[0] is array:
+        return known[1]
+    if len(_ADDRESSES) >= 64:
+        _ADDRESSES.clear()
+    _ADDRESSES[id(array)] = (array, array.ctypes.data)
+    return _ADDRESSES[id(array)][1]
 
 
 @functools.cache

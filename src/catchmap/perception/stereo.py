@@ -114,7 +114,13 @@ class StereoVision:
             for name in cameras
         ]
         self.names = cameras
-        self._packed_at = [cam.packed.ctypes.data for cam in self.cameras]  # for vision.c
+        # For vision.c: fixed buffers, their addresses taken once (a NumPy address costs
+        # more than the copy into them).
+        self._packed_at = [cam.packed.ctypes.data for cam in self.cameras]
+        self._ball_in = np.empty(6)  # p, v
+        self._discs_out = np.empty((config.blur_samples, 3))
+        self._ball_in_at = self._ball_in.ctypes.data
+        self._discs_out_at = self._discs_out.ctypes.data
         self.rng = np.random.default_rng(config.seed)
         self.ball_geom = sim.model.geom("ball").id
         self.backgrounds = [
@@ -162,17 +168,17 @@ class StereoVision:
         if self._occluded(cam, p):
             pass  # the arm or hand hides the ball: no disc
         elif lib is not None:
-            discs = np.empty((cfg.blur_samples, 3))
+            self._ball_in[:3], self._ball_in[3:] = p, v
             n = lib.cm_discs(
                 self._packed_at[k],
-                p.ctypes.data,
-                v.ctypes.data,
+                self._ball_in_at,
+                self._ball_in_at + 24,
                 cfg.exposure_s,
                 cfg.blur_samples,
                 radius,
-                discs.ctypes.data,
+                self._discs_out_at,
             )
-            discs = discs[:n]
+            discs = self._discs_out[:n].copy()
         else:
             for j in range(cfg.blur_samples):
                 lag = cfg.exposure_s * (j / max(cfg.blur_samples - 1, 1))
