@@ -50,12 +50,6 @@ def _finite(x: np.ndarray) -> bool:
     return all(map(math.isfinite, x.ravel().tolist()))
 
 
-def _clipped(values: list, bounds: list) -> np.ndarray:
-    """Finite floats clipped to their (low, high) bounds, as ``np.minimum(np.maximum(x,
-    low), high)`` gives them."""
-    return np.array([min(max(x, low), high) for x, (low, high) in zip(values, bounds, strict=True)])
-
-
 def sane_ball(ball: BallState | None) -> BallState | None:
     """The ball state if it is a valid, finite, physical measurement, else None."""
     if ball is None or not getattr(ball, "valid", False):
@@ -106,12 +100,7 @@ class Guard:
         self.kd = np.asarray(kd, dtype=float)
         self.finger_low, self.finger_high = (np.asarray(x, dtype=float) for x in finger_range)
         self.q_safe = np.asarray(q_safe, dtype=float)
-        tau_max = np.asarray(robot.tau_max, dtype=float)
-        self._tau_bounds = list(zip((-tau_max).tolist(), tau_max.tolist(), strict=True))
-        self._finger_bounds = list(
-            zip(self.finger_low.tolist(), self.finger_high.tolist(), strict=True)
-        )
-        self._n_fingers = self.finger_low.shape
+        self._tau_low = -robot.tau_max
         self.reset()
 
     def reset(self) -> None:
@@ -156,18 +145,19 @@ class Guard:
 
     def _checked(self, command: Command) -> Command:
         """The command, or an exception if it is not finite (the guard then takes over)."""
-        tau = np.asarray(command.tau, dtype=float).reshape(self.robot.nq).tolist()
-        fingers = np.asarray(command.q_fingers, dtype=float).reshape(self._n_fingers).tolist()
-        if not (all(map(math.isfinite, tau)) and all(map(math.isfinite, fingers))):
+        tau = np.asarray(command.tau, dtype=float).reshape(self.robot.nq)
+        fingers = np.asarray(command.q_fingers, dtype=float).reshape(self.finger_low.shape)
+        if not (_finite(tau) and _finite(fingers)):
             raise FloatingPointError("the command is not finite")
         # Copies: the command outlives the controller's buffers.
         q_des = np.array(command.q_des, dtype=float)
         qd_des = np.array(command.qd_des, dtype=float)
         if not (_finite(q_des) and _finite(qd_des)):
             q_des, qd_des = np.nan_to_num(q_des), np.nan_to_num(qd_des)
+        tau_max = self.robot.tau_max
         return Command(
-            _clipped(tau, self._tau_bounds),
-            _clipped(fingers, self._finger_bounds),
+            np.minimum(np.maximum(tau, self._tau_low), tau_max),
+            np.minimum(np.maximum(fingers, self.finger_low), self.finger_high),
             command.phase,
             q_des,
             qd_des,

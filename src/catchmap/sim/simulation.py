@@ -51,6 +51,8 @@ class Simulation:
 
     def __init__(self, profile: str = "highspeed", ball: BallParams = DEFAULT_BALL) -> None:
         self.nominal_ball = self.ball = ball
+        self._drag_force = -ball.mass * ball.drag_per_speed2
+        self._magnus_force = ball.mass * ball.magnus_per_spin
         self.model = build_model(profile, ball)
         self.data = mujoco.MjData(self.model)
         self.index = SceneIndex(self.model)
@@ -62,6 +64,8 @@ class Simulation:
         self.step_contacts: list[int] = []
         self._jacp = np.zeros((3, self.model.nv))
         self._arm_qpos, self._arm_dof = _span(self.index.arm_qpos), _span(self.index.arm_dof)
+        self._arm_act = _span(self.index.arm_act)
+        self._envelope = [x.tolist() for x in (self._servo_gain, self.qd_max, self.tau_max)]
         self._throw = None
         self._replay = None
         self.first_contact_s = None
@@ -96,6 +100,8 @@ class Simulation:
     def _set_ball(self, ball: BallParams) -> None:
         """The model's ball as this throw's: radius, mass and inertia."""
         self.ball = ball
+        self._drag_force = -ball.mass * ball.drag_per_speed2
+        self._magnus_force = ball.mass * ball.magnus_per_spin
         body, geom = self.index.ball_body, self.index.ball_geom
         self.model.geom_size[geom, 0] = ball.radius
         self.model.geom_rbound[geom] = ball.radius
@@ -112,12 +118,16 @@ class Simulation:
     def step(self, tau_arm: np.ndarray, q_fingers: np.ndarray | None = None) -> None:
         """Advance one time step with arm torques [N m] (clipped by the actuators' ranges and
         cut where a joint is at its speed limit) and finger targets [rad]."""
-        qd = self.data.qvel[self._arm_dof]
-        tau_max, gain = self.tau_max, self._servo_gain
-        # clip(x, lo, hi) is min(max(x, lo), hi); the ufuncs spare np.clip's dispatch.
-        upper = np.minimum(np.maximum(gain * (self.qd_max - qd), -tau_max), tau_max)
-        lower = np.minimum(np.maximum(gain * (-self.qd_max - qd), -tau_max), tau_max)
-        self.data.ctrl[self.index.arm_act] = np.minimum(np.maximum(tau_arm, lower), upper)
+        qd = self.data.qvel[self._arm_dof].tolist()
+        tau = np.asarray(tau_arm, dtype=float).reshape(len(qd)).tolist()
+        ctrl = []
+        # np.clip(τ, lower, upper), the envelope np.clip(gain (±q̇_max − q̇), ±τ_max), on
+        # floats: the same operations, NaN passed on as NumPy does.
+        for x, v, k, w, t_max in zip(tau, qd, *self._envelope, strict=True):
+            upper = _clip(k * (w - v), -t_max, t_max)
+            lower = _clip(k * (-w - v), -t_max, t_max)
+            ctrl.append(_clip(x, lower, upper))
+        self.data.ctrl[self._arm_act] = ctrl
         if q_fingers is not None:
             self.data.ctrl[self.index.finger_act] = q_fingers
         t = float(self.data.time)
@@ -154,11 +164,12 @@ class Simulation:
                 self._turned = True
         v = self.ball_velocity()
         ball = self.ball
-        # |v| as np.linalg.norm computes it (sqrt of the dot product), without its dispatch.
-        force = -ball.mass * ball.drag_per_speed2 * math.sqrt(v.dot(v)) * v
+        # |v| as np.linalg.norm computes it (sqrt of the dot product), without its dispatch;
+        # −m k and m k_M as _set_ball formed them (the same products, in the same order).
+        force = self._drag_force * math.sqrt(v.dot(v)) * v
         if ball.lift_coefficient > 0:
             w = self.data.qvel[dof + 3 : dof + 6]
-            force += ball.mass * ball.magnus_per_spin * _cross(w, v)
+            force += self._magnus_force * _cross(w, v)
         if throw is not None and throw.gust is not None and throw.gust.active(t):
             force += ball.mass * np.asarray(throw.gust.accel)
         return force
@@ -210,6 +221,12 @@ def _span(index: np.ndarray):
     start = int(index[0])
     consecutive = np.array_equal(index, np.arange(start, start + len(index)))
     return slice(start, start + len(index)) if consecutive else index
+
+
+def _clip(x: float, low: float, high: float) -> float:
+    """``np.minimum(np.maximum(x, low), high)`` on floats (NaN passed on as there)."""
+    x = x if (x >= low or x != x) else low
+    return x if (x <= high or x != x) else high
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
