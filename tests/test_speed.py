@@ -107,3 +107,48 @@ def test_monitor_summaries_come_from_the_logged_steps():
     tracking = np.max(np.abs(np.array(log.q_des)[track] - q[track]))
     assert len(monitor.cost_terms) == len(track) > 0 and monitor.tracking == tracking
     assert run_throw(throw, rig).sim_steps == monitor.steps
+
+
+def test_one_generated_throw_flies_as_the_batch():
+    from catchmap.ball.flight import fly, fly_many
+    from catchmap.ball.scenarios import SCENARIOS
+
+    for family in ("paper", "deflect", "gust", "spin", "lob"):
+        for throw in generate_throws(3, seed=17, scenario=SCENARIOS[family]):
+            duration = float(throw.t_s[-1] - throw.t_s[0])
+            one = fly(throw, duration)
+            _, p, v, a = fly_many([throw], duration)
+            # Bit for bit where NumPy's einsum sums as here; to rounding wherever it runs.
+            for ours, batched in ((one.p, p), (one.v, v), (one.a, a)):
+                np.testing.assert_allclose(ours, batched[:, 0], rtol=0, atol=1e-12)
+
+
+def test_the_float_forms_of_the_cycle_are_the_array_forms():
+    from catchmap.control.guard import _bounded
+    from catchmap.control.limits import LimitShield, braking_deceleration
+    from catchmap.control.servo import Reference
+    from catchmap.sim.simulation import _clip
+
+    rig = build_rig()
+    robot = rig.robot
+    shield = LimitShield(robot, braking_deceleration(robot, 0.8), 1e-3)
+    rng = np.random.default_rng(4)
+    odd = (np.nan, np.inf, -np.inf, 0.0, -0.0)
+    for trial in range(2000):
+        x = rng.normal(0, 3, 4)
+        if trial % 5 == 0:
+            x[rng.integers(4)] = odd[trial % len(odd)]
+        lo, hi = -abs(rng.normal(0, 2, 4)), abs(rng.normal(0, 2, 4))
+        if trial % 7 == 0:
+            lo[0] = np.nan
+        clipped = [_clip(a, b, c) for a, b, c in zip(x, lo, hi, strict=True)]
+        np.testing.assert_array_equal(clipped, np.minimum(np.maximum(x, lo), hi))
+        bounded = _bounded(x, 4, 2.5)
+        expected = np.abs(x).max() <= 2.5
+        assert (bounded is not None) == bool(expected) and (bounded is None or bounded is x)
+        ref = Reference(robot.q_min + rng.uniform(-0.1, 1.1, 4) * (robot.q_max - robot.q_min), x, x)
+        shield.reset()
+        passes = shield._passes(ref, ref.q, np.zeros(4))
+        safe = shield.safe(ref.q, ref.qd).all() and (np.abs(ref.qd) <= robot.qd_max).all()
+        arm = (shield.arm_decel, shield.arm_low, shield.arm_high)
+        assert passes == bool(safe and shield.safe(ref.q, np.zeros(4), *arm).all())
