@@ -162,3 +162,38 @@ def test_a_ball_beside_the_palm_or_with_the_rule_off_is_not_caught_there():
         # The mapping goes on (or gives up on a ball that jumped): no catch is declared.
         assert command.catch_fraction is None and controller.hand.t_close_s is None
         assert command.phase != "follow"
+
+
+class _Recorder:
+    """A controller that passes through, keeping each cycle's command."""
+
+    def __init__(self, controller):
+        self.controller, self.commands = controller, []
+
+    def reset(self):
+        self.controller.reset()
+
+    def step(self, time_s, ball, joints):
+        command = self.controller.step(time_s, ball, joints)
+        self.commands.append(command)
+        return command
+
+
+@pytest.mark.parametrize("lead_s", [0.0, ControllerConfig().close_lead_s])
+def test_the_fingers_are_closed_by_the_catch(lead_s):
+    """The time to the catch, −s/ṡ, comes out long as the elbow swings in faster: without
+    the lead the fingers are still closing when the catch is declared."""
+    from catchmap.evaluation.episode import build_rig, simulate
+
+    robot = Robot()
+    config = ControllerConfig(close_lead_s=lead_s)
+    recorder = _Recorder(CatchController(robot, load_default_mapping(robot), config))
+    rig = build_rig(controller=recorder)
+    closed = []
+    for throw in generate_throws(3, seed=8):
+        recorder.commands.clear()
+        simulate(rig, throw)
+        at_catch = [c for c in recorder.commands if c.catch_fraction is not None]
+        assert len(at_catch) == 1
+        closed.append(np.allclose(at_catch[0].q_fingers, config.fingers_closed))
+    assert all(closed) == (lead_s > 0) and any(closed) == (lead_s > 0)

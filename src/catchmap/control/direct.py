@@ -52,7 +52,12 @@ class ControllerConfig:
             three fingers are narrower than the ball.
         finger_speed: finger joint speed when closing [rad/s] (180° in 0.1 s).
         close_lead_s: extra time before the predicted catch to start closing [s], on top
-            of the fingers' own closing time.
+            of the fingers' own closing time. The time to the catch is ``−s/ṡ``, a linear
+            extrapolation of s, which rises ever faster as the elbow swings in: it comes
+            out a few ms long, and fingers that close late leave the ball loose in the palm
+            (dropped from a palm-down hand once the arm rests). 15 ms is the middle of the
+            range that caught best on held-out throws (10–20 ms; from 25 ms the fingers
+            close before the ball is in): see the README, "A later hand".
         follow_decel: deceleration of the hand along the ball's line after the catch
             [m/s²]: the hand travels on with the ball and slows it, rather than letting the
             elbow's centripetal motion fling it out of the palm.
@@ -79,7 +84,7 @@ class ControllerConfig:
     fingers_open: tuple[float, ...] = HAND_OPEN
     fingers_closed: tuple[float, ...] = (1.9, 0.6) * 3
     finger_speed: float = np.pi / 0.1
-    close_lead_s: float = 0.0
+    close_lead_s: float = 0.015
     follow_decel: float = 120.0
     follow_jerk: float = 2.0e4
     brake_torque_fraction: float = 0.8

@@ -139,8 +139,10 @@ class PredictiveController(CatchController):
             raise InvalidParameter(f"replan_s must be a finite time >= 0 s, got {replan_s}")
         # Its catch is where its plan meets the surface: the direct mapping's catch on the
         # palm before the surface (``on_palm_m``) cost it 3 of 30 paper throws (dropped
-        # from the hand after an early follow-through), so by default it has none.
-        config = config or ControllerConfig(on_palm_m=0.0)
+        # from the hand after an early follow-through), so by default it has none. Its hand
+        # is timed by its plan's crossing, not by the direct mapping's extrapolated s:
+        # no closing lead either.
+        config = config or ControllerConfig(on_palm_m=0.0, close_lead_s=0.0)
         super().__init__(robot, learned, config, use_fast=False, q_ready=q_ready, dt_s=dt_s)
         near = self.mapping.near_side
         if not near.available:

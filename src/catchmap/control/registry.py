@@ -43,8 +43,11 @@ def _predictive(robot, learned, config, once=False):
     from catchmap.control.predictive import PredictiveController
 
     # The rivals catch where their plan meets the surface, not on the palm before it (see
-    # PredictiveController): construct one directly to give it ``on_palm_m``.
-    return PredictiveController(robot, learned, dataclasses.replace(config, on_palm_m=0.0), once)
+    # PredictiveController), and time their hand by their plan's crossing, not by the
+    # direct mapping's extrapolated s: construct one directly to give it ``on_palm_m`` or
+    # ``close_lead_s``.
+    own = dataclasses.replace(config, on_palm_m=0.0, close_lead_s=0.0)
+    return PredictiveController(robot, learned, own, once)
 
 
 def _predict_once(robot, learned, config):
