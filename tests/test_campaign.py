@@ -220,3 +220,23 @@ def test_ray_backend_gives_the_process_backends_records():
     assert not ray.is_initialized()
     assert [record_dict(r) for r in on_ray] == [record_dict(r) for r in records]
     assert ray_summary.sim_steps == summary.sim_steps > 0
+
+
+def test_a_latched_ctrl_c_stops_at_the_next_finished_throw_and_keeps_it():
+    """CPython drops a KeyboardInterrupt raised inside a finalizer: the latch still stops
+    the campaign, after keeping the throw that finished."""
+    from catchmap.evaluation.campaign import _collect, _ctrl_c_latched
+
+    class Done:
+        trace = None
+
+        def _replace(self, trace):
+            return self
+
+    finished = {}
+    with _ctrl_c_latched() as latch:
+        latch.set()  # as the handler does before raising
+        results = (done for done in [Done(), Done(), Done()])
+        with pytest.raises(KeyboardInterrupt):
+            _collect(enumerate(results), results, finished, None, None, None, latch)
+    assert list(finished) == [0]

@@ -4,9 +4,11 @@ finished throw streamed to a JSON Lines file so that nothing finished is lost, s
 from __future__ import annotations
 
 import json
+import signal
+import threading
 import time
 import traceback
-from contextlib import closing
+from contextlib import closing, contextmanager
 from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
@@ -348,7 +350,9 @@ def evaluate_many(
     else:
         results = _process_results(pending, workers, rig_options, trace_dir is not None)
     try:
-        _collect(zip(todo, results, strict=False), results, finished, stream, trace_dir, bar)
+        with _ctrl_c_latched() as interrupted:
+            indexed = zip(todo, results, strict=False)
+            _collect(indexed, results, finished, stream, trace_dir, bar, interrupted)
     finally:
         if bar is not None:
             bar.close()
@@ -360,8 +364,30 @@ def evaluate_many(
     return records, replace(summary, throws_per_second=len(todo) / seconds)
 
 
-def _collect(indexed, results, finished: dict, stream, trace_dir, bar) -> None:
-    """Keep each finished throw as it comes: streamed first, then its trace, the bar."""
+@contextmanager
+def _ctrl_c_latched():
+    """While the campaign runs (in the main thread), a Ctrl-C is also latched: CPython
+    drops a KeyboardInterrupt raised while a finalizer runs, and the campaign would then
+    go on to the end; the latch stops it at the next finished throw. Yields the latch."""
+    latch = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield latch
+        return
+
+    def latch_and_raise(signum, frame):
+        latch.set()
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, latch_and_raise)
+    try:
+        yield latch
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _collect(indexed, results, finished: dict, stream, trace_dir, bar, interrupted) -> None:
+    """Keep each finished throw as it comes: streamed first, then its trace, the bar; stop
+    at the first throw after a Ctrl-C (``interrupted``)."""
     with closing(results):
         for index, done in indexed:
             if stream is not None:
@@ -372,3 +398,5 @@ def _collect(indexed, results, finished: dict, stream, trace_dir, bar) -> None:
             finished[index] = done._replace(trace=None)
             if bar is not None:
                 bar.update(1)
+            if interrupted.is_set():
+                raise KeyboardInterrupt
