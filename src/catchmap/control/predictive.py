@@ -26,6 +26,7 @@ catching surface, the follow-through and the brake, the guard.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import NamedTuple
 
@@ -112,6 +113,18 @@ def _entry(p0, v0, p1, v1, h, center, r2):
     return u, _hermite(p0, v0, p1, v1, h, u), dp / h
 
 
+def rival_config(config: ControllerConfig | None = None) -> ControllerConfig:
+    """``config`` (default: the direct controller's) with the rivals' own hand.
+
+    Their catch is where their plan meets the surface: the direct mapping's catch on the
+    palm before the surface (``on_palm_m``) cost ``predictive`` 3 of 30 paper throws
+    (dropped from the hand after an early follow-through), so they have none. Their hand
+    is timed by their plan's crossing, not by the direct mapping's extrapolated s: no
+    closing lead (``close_lead_s``) either.
+    """
+    return dataclasses.replace(config or ControllerConfig(), on_palm_m=0.0, close_lead_s=0.0)
+
+
 class PredictiveController(CatchController):
     """Predict-then-plan (see the module's docstring); a :class:`Controller`.
 
@@ -137,12 +150,7 @@ class PredictiveController(CatchController):
     ) -> None:
         if not (math.isfinite(replan_s) and replan_s >= 0.0):
             raise InvalidParameter(f"replan_s must be a finite time >= 0 s, got {replan_s}")
-        # Its catch is where its plan meets the surface: the direct mapping's catch on the
-        # palm before the surface (``on_palm_m``) cost it 3 of 30 paper throws (dropped
-        # from the hand after an early follow-through), so by default it has none. Its hand
-        # is timed by its plan's crossing, not by the direct mapping's extrapolated s:
-        # no closing lead either.
-        config = config or ControllerConfig(on_palm_m=0.0, close_lead_s=0.0)
+        config = config or rival_config()
         super().__init__(robot, learned, config, use_fast=False, q_ready=q_ready, dt_s=dt_s)
         near = self.mapping.near_side
         if not near.available:

@@ -40,14 +40,11 @@ def _direct0(robot, learned, config):
 
 
 def _predictive(robot, learned, config, once=False):
-    from catchmap.control.predictive import PredictiveController
+    from catchmap.control.predictive import PredictiveController, rival_config
 
-    # The rivals catch where their plan meets the surface, not on the palm before it (see
-    # PredictiveController), and time their hand by their plan's crossing, not by the
-    # direct mapping's extrapolated s: construct one directly to give it ``on_palm_m`` or
-    # ``close_lead_s``.
-    own = dataclasses.replace(config, on_palm_m=0.0, close_lead_s=0.0)
-    return PredictiveController(robot, learned, own, once)
+    # The rivals' own hand (rival_config); construct one directly to give it the direct
+    # controller's ``on_palm_m`` or ``close_lead_s``.
+    return PredictiveController(robot, learned, rival_config(config), once)
 
 
 def _predict_once(robot, learned, config):

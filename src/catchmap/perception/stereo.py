@@ -119,7 +119,9 @@ class StereoVision:
         self._packed_at = [cam.packed.ctypes.data for cam in self.cameras]
         self._ball_in = np.empty(6)  # p, v
         self._discs_out = np.empty((config.blur_samples, 3))
-        self._ball_in_at = self._ball_in.ctypes.data
+        self._ball_p_at, self._ball_v_at = (
+            x.ctypes.data for x in (self._ball_in[:3], self._ball_in[3:])
+        )
         self._discs_out_at = self._discs_out.ctypes.data
         self.rng = np.random.default_rng(config.seed)
         self.ball_geom = sim.model.geom("ball").id
@@ -171,8 +173,8 @@ class StereoVision:
             self._ball_in[:3], self._ball_in[3:] = p, v
             n = lib.cm_discs(
                 self._packed_at[k],
-                self._ball_in_at,
-                self._ball_in_at + 24,
+                self._ball_p_at,
+                self._ball_v_at,
                 cfg.exposure_s,
                 cfg.blur_samples,
                 radius,

@@ -51,8 +51,7 @@ class Simulation:
 
     def __init__(self, profile: str = "highspeed", ball: BallParams = DEFAULT_BALL) -> None:
         self.nominal_ball = self.ball = ball
-        self._drag_force = -ball.mass * ball.drag_per_speed2
-        self._magnus_force = ball.mass * ball.magnus_per_spin
+        self._drag_force, self._magnus_force = _force_factors(ball)
         self.model = build_model(profile, ball)
         self.data = mujoco.MjData(self.model)
         self.index = SceneIndex(self.model)
@@ -100,8 +99,7 @@ class Simulation:
     def _set_ball(self, ball: BallParams) -> None:
         """The model's ball as this throw's: radius, mass and inertia."""
         self.ball = ball
-        self._drag_force = -ball.mass * ball.drag_per_speed2
-        self._magnus_force = ball.mass * ball.magnus_per_spin
+        self._drag_force, self._magnus_force = _force_factors(ball)
         body, geom = self.index.ball_body, self.index.ball_geom
         self.model.geom_size[geom, 0] = ball.radius
         self.model.geom_rbound[geom] = ball.radius
@@ -221,6 +219,11 @@ def _span(index: np.ndarray):
     start = int(index[0])
     consecutive = np.array_equal(index, np.arange(start, start + len(index)))
     return slice(start, start + len(index)) if consecutive else index
+
+
+def _force_factors(ball: BallParams) -> tuple[float, float]:
+    """−m k and m k_M of a ball: its drag force over |v| v and its Magnus force over ω × v."""
+    return -ball.mass * ball.drag_per_speed2, ball.mass * ball.magnus_per_spin
 
 
 def _clip(x: float, low: float, high: float) -> float:
