@@ -11,7 +11,7 @@ from catchmap.perception.detector import BallDetector
 from catchmap.perception.estimator import BallEstimator, EstimatorConfig
 from catchmap.perception.image import Frame, background, projected_disc
 from catchmap.perception.stereo import StereoVision, VisionConfig
-from catchmap.perception.triangulation import triangulate
+from catchmap.perception.triangulation import point_covariance, triangulate
 from catchmap.sim.simulation import Simulation
 
 
@@ -297,3 +297,102 @@ def test_a_window_wholly_outside_the_image_is_empty():
     for window in ((-20, 10, -4, 30), (10, -20, 30, -4), (140, 10, 150, 30)):
         assert frame.pixels(*window).size == 0, window
     assert frame.pixels(-4, -4, 4, 4).shape == (4, 4)
+
+
+def test_a_point_carries_the_covariance_of_its_geometry(cameras):
+    """The scene's cameras face each other across y: depth along their baseline is seen
+    poorly. The first-order covariance says how poorly, axis by axis, and matches the
+    scatter of points triangulated from noisy centroids."""
+    rng = np.random.default_rng(3)
+    p, sigma_px = np.array([1.6, 0.1, 1.2]), 0.1
+    truth = [cam.project(p)[0] for cam in cameras]
+    points = np.array(
+        [
+            triangulate(cameras, [uv + rng.normal(0.0, sigma_px, 2) for uv in truth])[0]
+            for _ in range(2000)
+        ]
+    )
+    model = point_covariance(cameras, p, sigma_px)
+    np.testing.assert_allclose(np.diag(model), np.diag(np.cov(points.T)), rtol=0.15)
+    assert model[1, 1] > 10 * max(model[0, 0], model[2, 2])
+
+
+def _measured_flight(vision_config):
+    """A paper throw seen by the stereo pipeline with the arm held: (each measurement,
+    the true ball position at every millisecond)."""
+    from catchmap.evaluation.episode import build_rig
+
+    rig = build_rig(vision="stereo", vision_config=vision_config)
+    sim, vision = rig.sim, rig.sensor.vision
+    sim.reset(rig.q_start, generate_throws(1, seed=8)[0])
+    vision.reset(seed=1)
+    truth, measurements = {}, []
+    while sim.data.time < 0.2:
+        q, _ = sim.arm_state()
+        truth[round(sim.data.time * 1e6)] = sim.ball_position()
+        seen = vision.update(float(sim.data.time))
+        measurements += [m for m in seen if m.p is not None and m.t_s > 0.002]
+        sim.step(rig.robot.inverse_dynamics(q, np.zeros(4), np.zeros(4)), None)
+    return measurements, truth
+
+
+def test_a_smeared_ball_is_measured_at_the_middle_of_its_exposure():
+    """The disc is smeared over the ball's motion in the exposure (0.5 ms): its centroid
+    is the ball half an exposure before the frame's time, and that is the measurement's
+    stamp (stamped at the frame's time, it lagged the ball by ~2 mm along the flight)."""
+    config = VisionConfig(exposure_s=0.002, pixel_noise=0.0)
+    measurements, truth = _measured_flight(config)
+    assert len(measurements) > 100
+    for m in measurements:
+        assert m.cov.shape == (3, 3) and np.all(np.linalg.eigvalsh(m.cov) > 0)
+    # The error along the flight (depth across the baseline is noisy; this is a bias).
+    along = {0.0: [], 0.001: []}
+    for m in measurements:
+        v = _truth_at(truth, m.t_s + 0.0005) - _truth_at(truth, m.t_s - 0.0005)
+        for lag in along:
+            along[lag].append((m.p - _truth_at(truth, m.t_s + lag)) @ v / np.linalg.norm(v))
+    assert abs(np.mean(along[0.0])) < 0.001 and abs(np.mean(along[0.001])) > 0.005
+
+
+def _truth_at(truth: dict, t_s: float) -> np.ndarray:
+    """The true ball at ``t_s``, linear between the logged milliseconds."""
+    k0 = 1000 * int(np.floor(t_s * 1e3 + 1e-6))
+    w = (t_s * 1e6 - k0) / 1000
+    return (1 - w) * truth[k0] + w * truth[k0 + 1000]
+
+
+def _filter_noisy(states, noise, cov):
+    """The estimator fed the flight plus ``noise``, told ``cov`` (or not): the time of its
+    first restart on a new path (or None), and its refused measurements."""
+    estimator, t_restart = BallEstimator(), None
+    for k, t in enumerate(states.t_s):
+        estimator.update(t, states.p[k] + noise[k], cov)
+        if estimator.manoeuvres and t_restart is None:
+            t_restart = t
+    return t_restart, estimator
+
+
+def test_the_filter_weighs_each_axis_by_its_measurement_covariance():
+    """Depth noise 8x the lateral (as across the scene's baseline). With one isotropic
+    bound (6 mm) the gate refuses good depth measurements and lets a deflected flight's
+    lateral drift in for longer; told each measurement's covariance it refuses almost
+    none and restarts on the deflected path sooner. A covariance that is not one (NaN,
+    not positive definite, the wrong shape) falls back to the bound."""
+    R = np.diag([0.0015, 0.012, 0.0015]) ** 2
+    rng = np.random.default_rng(4)
+    states = flight_states(generate_throws(1, seed=5)[0])
+    noise = rng.multivariate_normal(np.zeros(3), R, len(states.t_s))
+    assert _filter_noisy(states, noise, R)[1].rejected <= 2
+    assert _filter_noisy(states, noise, None)[1].rejected >= 10
+    for seed in (77, 78, 79):
+        throw = generate_throws(1, seed=seed, scenario="deflect")[0]
+        states = flight_states(throw)
+        noise = rng.multivariate_normal(np.zeros(3), R, len(states.t_s))
+        told, _ = _filter_noisy(states, noise, R)
+        isotropic, _ = _filter_noisy(states, noise, None)
+        assert throw.deflection.t_s < told < isotropic - 0.01
+    for bad in (np.full((3, 3), np.nan), -np.eye(3), np.eye(2), "R"):
+        estimator = BallEstimator()
+        for k in range(60):
+            estimator.update(states.t_s[k], states.p[k] + noise[k], bad)
+        assert estimator.confirmed and np.all(np.isfinite(estimator.x))

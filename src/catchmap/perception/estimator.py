@@ -10,6 +10,7 @@ confirmed (the motion start t0) once the velocity is known well enough.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +27,8 @@ class EstimatorConfig:
     """Filter settings.
 
     Attributes:
-        meas_sigma_m: standard deviation of a triangulated position [m].
+        meas_sigma_m: standard deviation of a triangulated position on each axis, where a
+            measurement comes without its own covariance [m].
         accel_sigma: process noise, unmodelled acceleration (spin, drag error) [m/s²].
         init_speed_sigma: prior on the speed at the first measurement [m/s].
         confirm_speed_sigma: the track is confirmed when the velocity's standard deviation
@@ -93,6 +95,7 @@ class BallEstimator:
         self, config: EstimatorConfig = EstimatorConfig(), ball: BallParams = DEFAULT_BALL
     ) -> None:
         self.config, self.ball = config, ball
+        self._isotropic = config.meas_sigma_m**2 * np.eye(3)
         # The compiled filter knows gravity and drag only: a spinning model runs in Python.
         self._lib = native.library() if ball.lift_coefficient == 0 else None
         self.reset()
@@ -137,9 +140,11 @@ class BallEstimator:
         self.x = np.concatenate([p[-1], v[-1]])
         self.P = F @ self.P @ F.T + q * G @ G.T
 
-    def update(self, t_s: float, p_meas: np.ndarray | None) -> bool:
+    def update(self, t_s: float, p_meas: np.ndarray | None, cov: np.ndarray | None = None) -> bool:
         """Bring the filter to exposure time ``t_s`` and fuse a measurement (None: a lost or
-        occluded frame). Returns whether a measurement was accepted."""
+        occluded frame) with its covariance ``cov`` [m²], shape (3, 3) (None, or one that
+        is not a finite positive-definite 3 × 3: ``meas_sigma_m`` on every axis). Returns
+        whether a measurement was accepted."""
         try:
             t_s = float(t_s)
         except (TypeError, ValueError):
@@ -148,25 +153,26 @@ class BallEstimator:
             self.rejected += 1  # a stamp that is not finite or not after the state's
             return False
         p_meas = _plausible(p_meas)
+        R = None if p_meas is None else self._noise(cov)
         if self.x is None:
             if p_meas is None:
                 return False
-            self._start(t_s, p_meas)
+            self._start(t_s, p_meas, R)
             return True
         if p_meas is not None and self.accepted < 3 and not self._consistent(t_s, p_meas):
             # Among the first samples, one that implies an impossible speed starts the
             # track anew: either it or the one before is an outlier.
-            self._start(t_s, p_meas)
+            self._start(t_s, p_meas, R)
             return True
         self._predict(t_s - self.t_s)
         self.t_s = t_s
         if p_meas is None:
             self._check_lost(t_s)
             return False
-        fused = self._fuse(p_meas)
+        fused = self._fuse(p_meas, R)
         if fused == _GATED:
             self.rejected += 1
-            self._gated.append((t_s, p_meas))
+            self._gated.append((t_s, p_meas, R))
             if self._new_path():
                 return True
             self._check_lost(t_s)
@@ -184,16 +190,36 @@ class BallEstimator:
             self.confirmed, self.t_confirmed = True, t_s
         return True
 
-    def _fuse(self, p_meas: np.ndarray) -> int:
-        """The Kalman update with a position measurement, gated once the track has more
-        than three: ``_FUSED``, ``_GATED`` (state unchanged) or ``_NOT_FINITE``."""
-        r, gate = self.config.meas_sigma_m**2, self.config.gate if self.accepted > 3 else 0.0
+    def _noise(self, cov) -> np.ndarray:
+        """The measurement's covariance R [m²], shape (3, 3): ``cov`` where it is one
+        (finite, symmetric, positive definite by its leading minors), else the bound."""
+        if cov is None:
+            return self._isotropic
+        try:
+            R = np.asarray(cov, dtype=float)
+            (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+        except (TypeError, ValueError):
+            return self._isotropic
+        minor = a * e - b * d
+        det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+        tol = 1e-9 * (abs(a) + abs(e) + abs(i))
+        symmetric = abs(b - d) <= tol and abs(c - g) <= tol and abs(f - h) <= tol
+        if symmetric and a > 0 and minor > 0 and det > 0 and math.isfinite(det + a + e + i):
+            return R
+        return self._isotropic
+
+    def _fuse(self, p_meas: np.ndarray, R: np.ndarray) -> int:
+        """The Kalman update with a position measurement of covariance R, gated once the
+        track has more than three: ``_FUSED``, ``_GATED`` (state unchanged) or
+        ``_NOT_FINITE``."""
+        gate = self.config.gate if self.accepted > 3 else 0.0
         if self._lib is not None:
             z = np.ascontiguousarray(p_meas, dtype=float)
+            R = np.ascontiguousarray(R, dtype=float)
             return self._lib.cm_update(
-                self.x.ctypes.data, self.P.ctypes.data, z.ctypes.data, r, gate
+                self.x.ctypes.data, self.P.ctypes.data, z.ctypes.data, R.ctypes.data, gate
             )
-        S = self.P[:3, :3] + r * np.eye(3)
+        S = self.P[:3, :3] + R
         y = p_meas - self.x[:3]
         if gate > 0 and y @ np.linalg.solve(S, y) > gate:
             return _GATED
@@ -207,7 +233,8 @@ class BallEstimator:
     def _new_path(self) -> bool:
         """Restart from the gated measurements in a row where they are a flight of their
         own (see ``manoeuvre_s``): position and velocity by least squares under gravity,
-        their covariance from the fit. Returns whether it restarted."""
+        their covariance from the fit (with the run's mean measurement covariance). Returns
+        whether it restarted."""
         gated = self._gated
         if len(gated) < MANOEUVRE_SAMPLES or gated[-1][0] - gated[0][0] < self.config.manoeuvre_s:
             return False
@@ -221,17 +248,19 @@ class BallEstimator:
         if not (rms <= 3 * self.config.meas_sigma_m and 1.0 <= speed <= MAX_SPEED_MPS):
             del gated[: len(gated) // 2]  # not one flight: outliers; keep looking
             return False
-        cov = self.config.meas_sigma_m**2 * np.linalg.inv(A.T @ A)
+        R = np.mean([m[2] for m in gated], axis=0)
         self.x = np.concatenate([coef[0], coef[1]])
-        self.P = np.kron(cov, np.eye(3))
+        self.P = np.kron(np.linalg.inv(A.T @ A), R)
         self.t_s = self.t_last_meas = gated[-1][0]
         self.manoeuvres += 1
         gated.clear()
         return True
 
-    def _start(self, t_s, p):
+    def _start(self, t_s, p, R):
         self.x = np.concatenate([p, np.zeros(3)])
-        self.P = np.diag([self.config.meas_sigma_m**2] * 3 + [self.config.init_speed_sigma**2] * 3)
+        self.P = np.zeros((6, 6))
+        self.P[:3, :3] = R
+        self.P[3:, 3:] = self.config.init_speed_sigma**2 * np.eye(3)
         self.t_s = self.t_last_meas = t_s
         self.accepted = 1
 

@@ -26,9 +26,10 @@ _SIGNATURES = {
     "cm_window_blobs": (_I, [_P, _I, _I, _I, _I, _P, _I, _P, _I, _I, _D, _P, _D, _P, _P]),
     "cm_discs": (_I, [_P, _P, _P, _D, _I, _D, _P]),
     "cm_triangulate": (_D, [_P, _P, _I, _I, _P]),
+    "cm_point_covariance": (_I, [_P, _I, _P, _D, _P]),
     "cm_flight": (None, [_P, _D, _I, _D, _D, _P]),
     "cm_predict": (None, [_P, _P, _D, _D, _D, _D]),
-    "cm_update": (_I, [_P, _P, _P, _D, _D]),
+    "cm_update": (_I, [_P, _P, _P, _P, _D]),
 }
 
 

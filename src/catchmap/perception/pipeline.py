@@ -27,7 +27,7 @@ class VisionPipeline:
 
     def __call__(self, time_s: float) -> BallState:
         for m in self.vision.update(time_s):
-            self.estimator.update(m.t_s, m.p)
+            self.estimator.update(m.t_s, m.p, m.cov)
         return self.estimator.state_at(time_s)
 
 

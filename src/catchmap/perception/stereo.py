@@ -23,7 +23,7 @@ from catchmap.perception import native
 from catchmap.perception.camera import PinholeCamera
 from catchmap.perception.detector import MIN_FILL, BallDetector, find_blobs
 from catchmap.perception.image import Frame, background, projected_disc
-from catchmap.perception.triangulation import triangulate
+from catchmap.perception.triangulation import point_covariance, triangulate
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,11 @@ class VisionConfig:
         lost_frames: frames without the ball before the detector searches the full frame.
         max_reprojection_px: a stereo pair whose triangulated point reprojects worse than
             this is rejected (the two cameras did not see the same thing) [px].
+        centroid_sigma_px: the detector's centroid error, each of u and v [px]: each
+            measurement carries the covariance it gives through the triangulation (0: none,
+            the estimator's isotropic ``meas_sigma_m`` instead). Measured at the default
+            cameras: 0.08-0.10 px against the true projection, 0.088 from the triangulation
+            residuals (``scripts/calibrate_centroid.py``); recalibrate for other cameras.
     """
 
     width: int = 128
@@ -63,6 +68,7 @@ class VisionConfig:
     window_px: int = 8
     lost_frames: int = 3
     max_reprojection_px: float = 2.0
+    centroid_sigma_px: float = 0.09
 
     def __post_init__(self) -> None:
         if self.width < 8 or self.height < 8 or self.rate_hz <= 0 or self.latency_s < 0:
@@ -73,18 +79,26 @@ class VisionConfig:
             raise InvalidParameter("exposure >= 0, blur samples >= 1, clutter in [0, 1)")
         if self.window_px < 2 or self.lost_frames < 0 or not self.max_reprojection_px > 0:
             raise InvalidParameter("window >= 2 px, lost frames >= 0, reprojection bound > 0")
+        if not self.centroid_sigma_px >= 0:
+            raise InvalidParameter(
+                f"centroid_sigma_px must be >= 0 (0: no measurement covariance), "
+                f"got {self.centroid_sigma_px}"
+            )
 
 
 @dataclass(frozen=True)
 class Measurement:
-    """A triangulated ball position from the frames exposed at ``t_s`` [s]; ``available_s``
-    is when the pipeline delivers it. ``uv`` holds each camera's centroid (None: not seen)."""
+    """A triangulated ball position from the frames exposed about ``t_s`` [s] (the middle
+    of the exposure: a smeared disc's centroid is the ball there); ``available_s`` is when
+    the pipeline delivers it. ``uv`` holds each camera's centroid (None: not seen);
+    ``cov`` the position's covariance [m²], shape (3, 3) (None: not known)."""
 
     t_s: float
     available_s: float
     p: np.ndarray | None
     uv: tuple
     rms_px: float
+    cov: np.ndarray | None = None
 
 
 class StereoVision:
@@ -114,15 +128,7 @@ class StereoVision:
             for name in cameras
         ]
         self.names = cameras
-        # For vision.c: fixed buffers, their addresses taken once (a NumPy address costs
-        # more than the copy into them).
-        self._packed_at = [cam.packed.ctypes.data for cam in self.cameras]
-        self._ball_in = np.empty(6)  # p, v
-        self._discs_out = np.empty((config.blur_samples, 3))
-        self._ball_p_at, self._ball_v_at = (
-            x.ctypes.data for x in (self._ball_in[:3], self._ball_in[3:])
-        )
-        self._discs_out_at = self._discs_out.ctypes.data
+        self._native_buffers()
         self.rng = np.random.default_rng(config.seed)
         self.ball_geom = sim.model.geom("ball").id
         self.backgrounds = [
@@ -141,12 +147,33 @@ class StereoVision:
         self.queue: deque[Measurement] = deque()
         self._ray_geom = np.array([-1], dtype=np.int32)  # mj_ray writes the geom hit here
         self._period = 1.0 / config.rate_hz
+        # A disc smeared over the exposure (the ball at lags 0 ... exposure_s behind the
+        # frame's time) has its centroid at the ball half an exposure back; MuJoCo's
+        # rendered frames are instants.
+        smeared = mode == "stereo" and config.blur_samples > 1
+        self._mid_exposure = 0.5 * config.exposure_s if smeared else 0.0
         self._next_exposure = 0.0
         self._renderer = None
         if mode == "rendered":
             from catchmap.sim.render import _renderer
 
             self._renderer = _renderer(sim.model, config.width, config.height)
+
+    def _native_buffers(self) -> None:
+        """For vision.c: fixed buffers, their addresses taken once (a NumPy address costs
+        more than the copy into them)."""
+        self._packed_at = [cam.packed.ctypes.data for cam in self.cameras]
+        self._ball_in = np.empty(6)  # p, v
+        self._discs_out = np.empty((self.config.blur_samples, 3))
+        self._ball_p_at, self._ball_v_at = (
+            x.ctypes.data for x in (self._ball_in[:3], self._ball_in[3:])
+        )
+        self._discs_out_at = self._discs_out.ctypes.data
+        self._all_packed = np.concatenate([cam.packed for cam in self.cameras])
+        self._point_in, self._cov_out = np.empty(3), np.empty((3, 3))
+        self._all_packed_at, self._point_at, self._cov_out_at = (
+            x.ctypes.data for x in (self._all_packed, self._point_in, self._cov_out)
+        )
 
     def reset(self, seed: int | None = None) -> None:
         """Before a throw: no frames queued, the detectors searching; ``seed`` reseeds the
@@ -239,12 +266,31 @@ class StereoVision:
             lost = self.config.frame_loss > 0 and self.rng.random() < self.config.frame_loss
             uvs.append(None if lost else detector.detect(self.frame(k)))
         seen = [(c, uv) for c, uv in zip(self.cameras, uvs, strict=True) if uv is not None]
-        p, rms = (None, float("nan"))
+        p, rms, cov = None, float("nan"), None
         if len(seen) >= 2:
-            p, rms = triangulate([c for c, _ in seen], [uv for _, uv in seen])
+            cams = [c for c, _ in seen]
+            p, rms = triangulate(cams, [uv for _, uv in seen])
             if not rms <= self.config.max_reprojection_px:
                 p = None
-        self.queue.append(Measurement(time_s, time_s + self.config.latency_s, p, tuple(uvs), rms))
+            elif self.config.centroid_sigma_px > 0:
+                cov = self._covariance(cams, p)
+        t_s, available_s = time_s - self._mid_exposure, time_s + self.config.latency_s
+        self.queue.append(Measurement(t_s, available_s, p, tuple(uvs), rms, cov))
+
+    def _covariance(self, cams, p) -> np.ndarray:
+        """:func:`point_covariance` of a point every camera saw, by buffers packed once."""
+        lib = native.library()
+        if lib is None or len(cams) != len(self.cameras):
+            return point_covariance(cams, p, self.config.centroid_sigma_px)
+        self._point_in[:] = p
+        ok = lib.cm_point_covariance(
+            self._all_packed_at,
+            len(cams),
+            self._point_at,
+            self.config.centroid_sigma_px,
+            self._cov_out_at,
+        )
+        return self._cov_out.copy() if ok else np.full((3, 3), np.nan)
 
     def close(self) -> None:
         if self._renderer is not None:

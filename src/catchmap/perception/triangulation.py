@@ -56,3 +56,30 @@ def triangulate(cameras: list[PinholeCamera], uvs: list[np.ndarray], refine: int
         )
     )
     return p, rms
+
+
+def point_covariance(cameras: list[PinholeCamera], p: np.ndarray, sigma_px: float) -> np.ndarray:
+    """The covariance [m²] of a point triangulated at ``p`` from centroids with independent
+    errors of ``sigma_px`` pixels in u and v, to first order: σ² (JᵀJ)⁻¹, J the stacked
+    projection Jacobians at ``p``, shape (3, 3). Two cameras facing each other see depth
+    along their baseline poorly: this says how poorly, axis by axis. NaN where the
+    geometry is degenerate."""
+    p = np.ascontiguousarray(p, dtype=float)
+    lib = native.library()
+    if lib is not None:
+        packed = np.concatenate([cam.packed for cam in cameras])
+        cov = np.empty((3, 3))
+        ok = lib.cm_point_covariance(
+            packed.ctypes.data, len(cameras), p.ctypes.data, sigma_px, cov.ctypes.data
+        )
+        return cov if ok else np.full((3, 3), np.nan)
+    rows = []
+    for cam in cameras:
+        x = cam.R @ (p - cam.c)
+        rows.append(cam.f / x[2] * np.array([[1, 0, -x[0] / x[2]], [0, 1, -x[1] / x[2]]]) @ cam.R)
+    J = np.vstack(rows)
+    H = J.T @ J
+    if not np.linalg.det(H) > 0:
+        return np.full((3, 3), np.nan)
+    cov = sigma_px**2 * np.linalg.inv(H)
+    return 0.5 * (cov + cov.T)

@@ -317,6 +317,38 @@ double cm_triangulate(const double *cams, const double *uvs, int n, int refine, 
     return sqrt(sum / (2 * n));
 }
 
+/* triangulation.point_covariance: sigma^2 (J^T J)^-1 of the point p seen by n cameras, J
+ * the stacked projection Jacobians at p, into cov (3 x 3, row-major). Returns 0 where J^T J
+ * is singular (cov untouched). */
+int cm_point_covariance(const double *cams, int n, const double *p, double sigma, double *cov)
+{
+    double H[3][3] = {{0}};
+    for (int k = 0; k < n; k++) {
+        const double *cam = cams + CAM * k, *R = cam + 12;
+        double uv[2], x[3];
+        project(cam, p, uv, x);
+        const double s = cam[24] / x[2];
+        for (int row = 0; row < 2; row++) {
+            double J[3];
+            for (int j = 0; j < 3; j++) J[j] = s * (R[3 * row + j] - x[row] / x[2] * R[6 + j]);
+            for (int i = 0; i < 3; i++)
+                for (int j = 0; j < 3; j++) H[i][j] += J[i] * J[j];
+        }
+    }
+    double C[3][3];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            const int i1 = (i + 1) % 3, i2 = (i + 2) % 3, j1 = (j + 1) % 3, j2 = (j + 2) % 3;
+            C[j][i] = H[i1][j1] * H[i2][j2] - H[i1][j2] * H[i2][j1]; /* the adjugate */
+        }
+    const double det = H[0][0] * C[0][0] + H[0][1] * C[1][0] + H[0][2] * C[2][0];
+    if (!(det > 0.0) || !isfinite(det)) return 0;
+    const double scale = sigma * sigma / det;
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) cov[3 * i + j] = scale * C[i][j];
+    return 1;
+}
+
 /* --- the filter (estimator.BallEstimator) ------------------------------------------- */
 
 /* Gravity and quadratic drag (flight._Accel without spin or extra), same operations. */
@@ -386,15 +418,15 @@ void cm_predict(double *x, double *P, double dt, double drag, double g, double q
     rk4(-drag, g, dt, x, x + 3);
 }
 
-/* Fuse a position measurement z of variance r per axis. With `gate` > 0 a measurement
+/* Fuse a position measurement z of covariance R (3 x 3, row-major). With `gate` > 0 a measurement
  * whose squared Mahalanobis distance exceeds it is refused. Returns 0 fused, 1 refused by
  * the gate, 2 the result was not finite (x and P then hold it; the caller resets). */
-int cm_update(double *x, double *P, const double *z, double r, double gate)
+int cm_update(double *x, double *P, const double *z, const double *R, double gate)
 {
     double S[3][3], y[3], Sy[3], SK[3][6];
     for (int i = 0; i < 3; i++) {
         y[i] = z[i] - x[i];
-        for (int j = 0; j < 3; j++) S[i][j] = P[6 * i + j] + (i == j ? r : 0.0);
+        for (int j = 0; j < 3; j++) S[i][j] = P[6 * i + j] + R[3 * i + j];
     }
     /* Solve S [Sy, SK] = [y, P[:3, :]] by Cholesky (S is symmetric positive definite). */
     double L[3][3] = {{0}};
