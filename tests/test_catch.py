@@ -12,6 +12,7 @@ from catchmap.ball.scenarios import generate_throws
 from catchmap.control.direct import CatchController, ControllerConfig
 from catchmap.control.hold_pose import HoldPose
 from catchmap.control.types import BallState, JointState
+from catchmap.errors import InvalidParameter
 from catchmap.evaluation.episode import run_throw
 from catchmap.evaluation.record import Log
 from catchmap.evaluation.stats import summarize, wilson_interval
@@ -197,3 +198,25 @@ def test_the_fingers_are_closed_by_the_catch(lead_s):
         assert len(at_catch) == 1
         closed.append(np.allclose(at_catch[0].q_fingers, config.fingers_closed))
     assert all(closed) == (lead_s > 0) and any(closed) == (lead_s > 0)
+
+
+def test_a_flight_outside_the_learned_speeds_is_tracked_without_the_learned_terms():
+    """α* was learned on paper throws (8.0–10.0 m/s at the motion start, the mapping file
+    says): a paper throw is tracked from α*, a slow lob (2.6–4.8 m/s) from α = 0, each
+    corrected for start continuity; with an infinite margin, both from α*."""
+    from catchmap.evaluation.episode import build_rig
+
+    robot = Robot()
+    assert load_default_mapping(robot).start_speeds == pytest.approx((8.0235, 9.9917))
+    paper = generate_throws(1, seed=3)[0]
+    lob = generate_throws(1, seed=3, scenario="lob")[0]
+    for margin, expected in ((0.1, (True, False)), (float("inf"), (True, True))):
+        rig = build_rig(vision="ideal", config=ControllerConfig(learned_speed_margin=margin))
+        used = []
+        for throw in (paper, lob):
+            run_throw(throw, rig)
+            used.append(rig.controller.alpha_learned)
+        assert tuple(used) == expected
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(InvalidParameter, match="learned_speed_margin must be >= 0"):
+            ControllerConfig(learned_speed_margin=bad)

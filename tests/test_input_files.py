@@ -50,6 +50,12 @@ def without(key: str, in_spec: bool = False) -> dict:
     return doc
 
 
+def with_speeds(value) -> dict:
+    doc = shipped_doc()
+    doc["meta"]["training"]["start_speed_mps"] = value
+    return doc
+
+
 ANGLE = r"\[-6.28319, 6.28319\]"
 
 
@@ -104,6 +110,10 @@ ANGLE = r"\[-6.28319, 6.28319\]"
         (with_top(profile=5), r"profile must be a name, got 5 \(an integer\)"),
         (with_top(urdf_sha256=""), r'urdf_sha256 must be a name, got "" \(a string\)'),
         (with_top(meta=[1]), r"meta must be an object, got … \(a list\)"),
+        (with_speeds([9.0, 8.0]), r"meta.training.start_speed_mps must be \[low, high\] m/s"),
+        (with_speeds([8.0, float("nan")]), r"start_speed_mps must be .*got … \(a list\)"),
+        (with_speeds("8-10"), r'start_speed_mps must be .*got "8-10" \(a string\)'),
+        (with_speeds([8.0, True]), r"start_speed_mps must be \[low, high\]"),
         (with_top(comment="x"), r"unknown field 'comment'"),
         (without("alpha"), r"no field 'alpha'"),
     ],

@@ -142,13 +142,22 @@ def test_learned_alpha_is_what_the_reports_say(small):
     assert np.all(report.peak_tau <= 1.0) and np.all(report.peak_qd <= 1.0)
 
 
+def test_the_mapping_says_what_ball_speeds_it_was_learned_over(small):
+    """The range of the ball's speed at the motion start over the throws learned from:
+    the controller uses α* within it (ControllerConfig.learned_speed_margin)."""
+    learned, summary = small
+    assert not summary["train"]["excluded"]
+    speeds = [float(np.linalg.norm(s.v[0])) for s in _flights(generate_throws(8, seed=3))]
+    assert learned.start_speeds == (round(min(speeds), 4), round(max(speeds), 4))
+
+
 def test_mapping_file_round_trip_and_refusals(small, tmp_path):
     learned, _ = small
     path = tmp_path / "m.json"
     save_mapping(path, learned)
     back = load_mapping(path, Robot())
     np.testing.assert_array_equal(back.alpha, learned.alpha)
-    assert back.spec == learned.spec
+    assert back.spec == learned.spec and back.start_speeds == learned.start_speeds
     with pytest.raises(MappingFileError, match="profile 'highspeed', not 'stock'"):
         load_mapping(path, Robot("stock"))
     doc = json.loads(path.read_text())

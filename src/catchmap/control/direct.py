@@ -18,6 +18,7 @@ PD law saturated at the limits (:class:`catchmap.control.servo.Servo`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,7 +30,7 @@ from catchmap.control.limits import LimitShield, braking_deceleration, coupled_d
 from catchmap.control.phases import Brake, FollowThrough
 from catchmap.control.servo import Reference, Servo
 from catchmap.control.types import BallState, Command, JointState
-from catchmap.errors import MappingError
+from catchmap.errors import InvalidParameter, MappingError
 from catchmap.mapping.learned import LearnedMapping
 from catchmap.mapping.mapping import Mapping
 from catchmap.mapping.start import start_correction
@@ -77,6 +78,12 @@ class ControllerConfig:
             is caught there: the hand closes and the follow-through begins [m]. A steep or
             slow flight can meet the palm before the elbow reaches q_α; tracking on would
             let the ball hop off the open hand. 0 disables it.
+        learned_speed_margin: α* is a polynomial fitted over the flights it was learned
+            from; a flight whose ball speed at the motion start lies outside their range
+            (``LearnedMapping.start_speeds``) widened by this fraction at each end is
+            tracked with α = 0, the mapping without learned terms, rather than with α*
+            extrapolated (slow lobs: the learned terms asked more than 3x a torque limit
+            mid-flight). ``inf``: α* for every flight, as a mapping file without the range.
     """
 
     kp: tuple[float, ...] = (2500.0, 2500.0, 900.0, 900.0)
@@ -93,6 +100,14 @@ class ControllerConfig:
     lost_ball_s: float = 0.03
     decline_ratio: float = 3.0
     on_palm_m: float = 0.03
+    learned_speed_margin: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not self.learned_speed_margin >= 0:
+            raise InvalidParameter(
+                f"learned_speed_margin must be >= 0 (inf: alpha* for every flight), "
+                f"got {self.learned_speed_margin}"
+            )
 
 
 class CatchController:
@@ -108,7 +123,8 @@ class CatchController:
 
     Attributes (for inspection; evaluation reads only the commands): ``phase``, ``t0_s``
     (motion start), ``t_catch_s``, ``t_rest_s``, ``failure``, ``alpha`` (this throw's
-    corrected coefficients).
+    corrected coefficients), ``alpha_learned`` (whether they were corrected from α*,
+    or from 0 for a flight outside α*'s speeds).
     """
 
     def __init__(
@@ -165,6 +181,7 @@ class CatchController:
         self.t0_s = self.t_catch_s = self.t_rest_s = None
         self.failure = ""
         self.alpha = None
+        self.alpha_learned = None
         self.hand.reset()
         self._s_prev = None
         self._catch_fraction = None
@@ -234,14 +251,25 @@ class CatchController:
         except MappingError as exc:
             self._fail(q, qd, f"mapping: {exc}")
             return
+        self.alpha_learned = self._learned_covers(ball.v)
+        base = self.learned.alpha if self.alpha_learned else self.mapping.zero_alpha()
         self.alpha = start_correction(
-            self.learned.alpha, state0.phi, state0.phi_d, q - state0.q_c, qd - state0.qd_c
+            base, state0.phi, state0.phi_d, q - state0.q_c, qd - state0.qd_c
         )
         self._q_warm = state0.q_map
         if self.fast is not None:
             self.fast.start(self.alpha, self._q_warm)
         self.t0_s = self._t_ball = time_s
         self.phase = "track"
+
+    def _learned_covers(self, v_ball) -> bool:
+        """Whether the ball's speed now is within the speeds α* was learned over (see
+        ``ControllerConfig.learned_speed_margin``)."""
+        span, margin = self.learned.start_speeds, self.config.learned_speed_margin
+        if span is None or margin == math.inf:
+            return True
+        speed = math.sqrt(sum(x * x for x in v_ball.tolist()))
+        return span[0] * (1.0 - margin) <= speed <= span[1] * (1.0 + margin)
 
     def _mapping_cycle(self, time_s, ball, q, qd):
         """The mapping at this ball state: (q_d, q̇_d, τ_d, s, the time to the catch [s] or

@@ -70,13 +70,16 @@ def _trace_all(mapping, throws, fast, desc, progress):
         from tqdm import tqdm
 
         pairs = tqdm(pairs, desc=desc, unit="throw", leave=False)
-    traces, skipped = [], []
+    traces, skipped, speeds = [], [], []
     for throw, states in pairs:
         try:
             traces.append(trace_throw(mapping, states, throw.name, fast=fast))
         except UnreachableThrow as exc:
             skipped.append(str(exc))
-    return traces, skipped
+            continue
+        k = min(int(np.searchsorted(states.t_s, traces[-1].t_s[0])), len(states.t_s) - 1)
+        speeds.append(float(np.linalg.norm(states.v[k])))
+    return traces, skipped, speeds
 
 
 def _split_hopeless(robot, mapping, datas, exclude_ratio):
@@ -137,13 +140,40 @@ def _training_traces(config, robot, mapping, fast, train_throws, progress):
         source = {"generated": True, "n": config.n_train, "seed": config.seed}
     else:
         source = {"generated": False, "names": [t.name for t in train_throws]}
-    traces, skipped = _trace_all(mapping, train_throws, fast, "tracing throws", progress)
+    traces, skipped, speeds = _trace_all(mapping, train_throws, fast, "tracing throws", progress)
     if len(traces) < 3:
         raise CatchmapError(
             f"only {len(traces)} of {len(train_throws)} training throws reach the catching "
             "surface; give throws that fly toward the arm"
         )
-    return traces, skipped, source
+    return traces, skipped, speeds, source
+
+
+def _heldout_summary(config, robot, mapping, fast, alpha, progress) -> dict:
+    held = generate_throws(config.n_heldout, seed=config.heldout_seed, robot=robot)
+    held_traces, held_skipped, _ = _trace_all(mapping, held, fast, "held-out throws", progress)
+    held_datas = [prepare(mapping, t) for t in held_traces]
+    return {
+        **summarize_reports(robot, held_datas, alpha),
+        "seed": config.heldout_seed,
+        "skipped": held_skipped,
+    }
+
+
+def _meta(config, robot, source, learned_speeds, summary) -> dict:
+    return {
+        "weights": "K_tau = diag(1/tau_max^2), K_omega = diag(1/omega_max^2)",
+        "start_state": {"q": Q_READY.tolist(), "qd": [0.0] * robot.nq},
+        "training": {
+            **source,
+            "stride": config.stride,
+            "margin": config.margin,
+            # The ball's speed at the motion start over the flights learned from: the
+            # controller uses α* within it (ControllerConfig.learned_speed_margin).
+            "start_speed_mps": [round(min(learned_speeds), 4), round(max(learned_speeds), 4)],
+        },
+        "summary": summary,
+    }
 
 
 def learn_mapping(config: LearnConfig = LearnConfig(), train_throws=None, progress: bool = False):
@@ -163,10 +193,14 @@ def learn_mapping(config: LearnConfig = LearnConfig(), train_throws=None, progre
     robot = Robot(config.profile)
     mapping = Mapping(robot, MappingSpec(degree=config.degree))
     fast = FastTrace(mapping)
-    traces, skipped, source = _training_traces(config, robot, mapping, fast, train_throws, progress)
+    traces, skipped, speeds, source = _training_traces(
+        config, robot, mapping, fast, train_throws, progress
+    )
     mapping = Mapping(robot, fit_scaling(mapping.spec, traces))
     datas = [prepare(mapping, t) for t in traces]
     learned_from, hopeless = _split_hopeless(robot, mapping, datas, config.exclude_ratio)
+    speed_of = {id(d): v for d, v in zip(datas, speeds, strict=True)}
+    learned_speeds = [speed_of[id(d)] for d in learned_from]
     problem = build_problem(mapping, learned_from, stride=config.stride, margin=config.margin)
     result = solve(problem, max_iter=config.max_iter, progress=progress)
     summary = {"profile": config.profile, "solver": _solver_summary(result)}
@@ -181,21 +215,9 @@ def learn_mapping(config: LearnConfig = LearnConfig(), train_throws=None, progre
     }
     summary["notes"] = _notes(summary["train"])
     if config.n_heldout > 0:
-        held = generate_throws(config.n_heldout, seed=config.heldout_seed, robot=robot)
-        held_traces, held_skipped = _trace_all(mapping, held, fast, "held-out throws", progress)
-        held_datas = [prepare(mapping, t) for t in held_traces]
-        summary["heldout"] = {
-            **summarize_reports(robot, held_datas, result.alpha),
-            "seed": config.heldout_seed,
-            "skipped": held_skipped,
-        }
+        summary["heldout"] = _heldout_summary(config, robot, mapping, fast, result.alpha, progress)
     summary["seconds"] = round(time.perf_counter() - start, 3)
-    meta = {
-        "weights": "K_tau = diag(1/tau_max^2), K_omega = diag(1/omega_max^2)",
-        "start_state": {"q": Q_READY.tolist(), "qd": [0.0] * robot.nq},
-        "training": {**source, "stride": config.stride, "margin": config.margin},
-        "summary": summary,
-    }
+    meta = _meta(config, robot, source, learned_speeds, summary)
     learned = LearnedMapping(
         mapping.spec, result.alpha, config.profile, model_hash(robot.urdf_path), meta
     )

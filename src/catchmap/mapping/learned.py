@@ -56,6 +56,15 @@ class LearnedMapping:
     urdf_sha256: str
     meta: dict = field(default_factory=dict)
 
+    @property
+    def start_speeds(self) -> tuple[float, float] | None:
+        """The range of ball speeds at the motion start over the flights α* was learned
+        from [m/s] (``meta.training.start_speed_mps``), or None where the file does not
+        say (then α* is used for every flight)."""
+        training = self.meta.get("training")
+        value = training.get("start_speed_mps") if isinstance(training, dict) else None
+        return None if value is None else (float(value[0]), float(value[1]))
+
     def check_robot(self, robot: Robot, source: str = "mapping") -> None:
         """Refuse a robot this mapping was not made for."""
         if model_hash(robot.urdf_path) != self.urdf_sha256:
@@ -130,10 +139,30 @@ def load_mapping(path: str | Path, robot: Robot | None = None) -> LearnedMapping
     meta = doc.get("meta", {})
     if not isinstance(meta, dict):
         raise MappingFileError(f"{path}: meta must be an object, got {_shown(meta)}")
+    _check_start_speeds(path, meta)
     learned = LearnedMapping(spec, alpha, doc["profile"], doc["urdf_sha256"], dict(meta))
     if robot is not None:
         learned.check_robot(robot, source=str(path))
     return learned
+
+
+def _check_start_speeds(path: Path, meta: dict) -> None:
+    training = meta.get("training", {})
+    if not isinstance(training, dict) or "start_speed_mps" not in training:
+        return
+    value = training["start_speed_mps"]
+    ok = (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+        and all(math.isfinite(v) for v in value)
+        and 0 <= value[0] <= value[1]
+    )
+    if not ok:
+        raise MappingFileError(
+            f"{path}: meta.training.start_speed_mps must be [low, high] m/s with "
+            f"0 <= low <= high, got {_shown(value)}; write it with `catchmap learn`"
+        )
 
 
 def _read_doc(path: Path) -> dict:
