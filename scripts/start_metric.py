@@ -37,7 +37,7 @@ from catchmap.mapping.mapping import Mapping
 def cost_metric(robot, learned, n=100, seed=1, stride=4) -> np.ndarray:
     """E's Gauss-Newton Hessian at α* over the training throws, in vec(α) (column-major)."""
     mapping = Mapping(robot, learned.spec)
-    traces, _ = _trace_all(
+    traces, _, _ = _trace_all(
         mapping, generate_throws(n, seed=seed, robot=robot), FastTrace(mapping), "", False
     )
     K, m = learned.alpha.shape
