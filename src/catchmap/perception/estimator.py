@@ -32,7 +32,12 @@ class EstimatorConfig:
         accel_sigma: process noise, unmodelled acceleration (spin, drag error) [m/s²].
         init_speed_sigma: prior on the speed at the first measurement [m/s].
         confirm_speed_sigma: the track is confirmed when the velocity's standard deviation
-            falls below this [m/s]. gate: Mahalanobis² bound for a measurement (3 dof).
+            falls below this on every axis [m/s]. 0.3 was set when every measurement was
+            taken to be 6 mm off on each axis, which understated the depth across the
+            cameras' baseline (12.7 mm) and so the depth velocity's: told each
+            measurement's covariance, 0.3 confirmed 3 ms later and caught 4 of 40 held-out
+            `late` throws against 8 before; 0.45 confirms when it used to (README, "What a
+            measurement says about itself"). gate: Mahalanobis² bound for a measurement (3 dof).
         lost_after_s: without a measurement for this long the track is dropped [s].
         max_predict_s: the furthest ahead of its state the filter answers [s].
         manoeuvre_s: gated measurements in a row over this long, at least
@@ -44,7 +49,7 @@ class EstimatorConfig:
     meas_sigma_m: float = 0.006
     accel_sigma: float = 1.0
     init_speed_sigma: float = 12.0
-    confirm_speed_sigma: float = 0.3
+    confirm_speed_sigma: float = 0.45
     gate: float = 16.3  # chi² with 3 dof at 99.9 %
     lost_after_s: float = 0.1
     max_predict_s: float = 0.5
