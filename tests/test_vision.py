@@ -396,3 +396,26 @@ def test_the_filter_weighs_each_axis_by_its_measurement_covariance():
         for k in range(60):
             estimator.update(states.t_s[k], states.p[k] + noise[k], bad)
         assert estimator.confirmed and np.all(np.isfinite(estimator.x))
+
+
+def test_a_disc_cut_by_the_image_border_is_not_triangulated(sim):
+    """Where a throw enters the view, the first frames show part of the disc: its centroid
+    was 9-15 mm off the ball, and a filter told the measurements were good to 2-3 mm
+    confirmed on them with a 2 m/s wrong velocity. Such a pair is not triangulated."""
+    sim.reset()
+    vision = StereoVision(sim)
+    cam = vision.cameras[0]
+    inside = np.array([1.6, 0.0, 1.2])
+    uvs = [c.project(inside)[0] for c in vision.cameras]
+    assert not vision._cut(list(zip(vision.cameras, uvs, strict=True)), inside)
+    # The same depth, moved along the camera's image u axis to the border.
+    depth = float(cam.R[2] @ (inside - cam.c))
+    for u in (0.3, 1.0, cam.width - 1.0):
+        ray = cam.ray(np.array([u, cam.cy]))
+        p = cam.c + ray * depth / float(cam.R[2] @ ray)
+        uvs = [c.project(p)[0] for c in vision.cameras]
+        assert vision._cut(list(zip(vision.cameras, uvs, strict=True)), p)
+    ray = cam.ray(np.array([6.0, cam.cy]))
+    p = cam.c + ray * depth / float(cam.R[2] @ ray)
+    uvs = [c.project(p)[0] for c in vision.cameras]
+    assert not vision._cut(list(zip(vision.cameras, uvs, strict=True)), p)

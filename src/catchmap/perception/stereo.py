@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from catchmap.ball.params import DEFAULT_BALL
 from catchmap.errors import InvalidParameter
 from catchmap.perception import native
 from catchmap.perception.camera import PinholeCamera
@@ -270,12 +271,24 @@ class StereoVision:
         if len(seen) >= 2:
             cams = [c for c, _ in seen]
             p, rms = triangulate(cams, [uv for _, uv in seen])
-            if not rms <= self.config.max_reprojection_px:
+            if not rms <= self.config.max_reprojection_px or self._cut(seen, p):
                 p = None
             elif self.config.centroid_sigma_px > 0:
                 cov = self._covariance(cams, p)
         t_s, available_s = time_s - self._mid_exposure, time_s + self.config.latency_s
         self.queue.append(Measurement(t_s, available_s, p, tuple(uvs), rms, cov))
+
+    def _cut(self, seen, p) -> bool:
+        """Whether a camera's disc of the (nominal) ball at ``p`` reaches the image's
+        border, half a pixel of rasterization included: its centroid is then that of the
+        part inside, pulled off the ball (9-15 mm where a throw enters the view)."""
+        for cam, uv in seen:
+            depth = float(cam.R[2] @ (p - cam.c))
+            margin = cam.f * DEFAULT_BALL.radius / depth + 0.5 if depth > 0 else math.inf
+            u, v = float(uv[0]), float(uv[1])
+            if min(u, v, cam.width - u, cam.height - v) < margin:
+                return True
+        return False
 
     def _covariance(self, cams, p) -> np.ndarray:
         """:func:`point_covariance` of a point every camera saw, by buffers packed once."""
