@@ -35,11 +35,9 @@ def triangulate(cameras: list[PinholeCamera], uvs: list[np.ndarray], refine: int
     for _ in range(refine):
         residuals, jac = [], []
         for cam, uv in zip(cameras, uvs, strict=True):
-            x = cam.R @ (p - cam.c)
-            proj = np.array([cam.cx + cam.f * x[0] / x[2], cam.cy + cam.f * x[1] / x[2]])
-            dproj_dx = cam.f / x[2] * np.array([[1, 0, -x[0] / x[2]], [0, 1, -x[1] / x[2]]])
+            proj, J = _projection_jacobian(cam, p)
             residuals.append(proj - uv)
-            jac.append(dproj_dx @ cam.R)
+            jac.append(J)
         r, J = np.concatenate(residuals), np.vstack(jac)
         step = np.linalg.lstsq(J, -r, rcond=None)[0]
         p = p + step
@@ -73,13 +71,18 @@ def point_covariance(cameras: list[PinholeCamera], p: np.ndarray, sigma_px: floa
             packed.ctypes.data, len(cameras), p.ctypes.data, sigma_px, cov.ctypes.data
         )
         return cov if ok else np.full((3, 3), np.nan)
-    rows = []
-    for cam in cameras:
-        x = cam.R @ (p - cam.c)
-        rows.append(cam.f / x[2] * np.array([[1, 0, -x[0] / x[2]], [0, 1, -x[1] / x[2]]]) @ cam.R)
-    J = np.vstack(rows)
+    J = np.vstack([_projection_jacobian(cam, p)[1] for cam in cameras])
     H = J.T @ J
     if not np.linalg.det(H) > 0:
         return np.full((3, 3), np.nan)
     cov = sigma_px**2 * np.linalg.inv(H)
     return 0.5 * (cov + cov.T)
+
+
+def _projection_jacobian(cam: PinholeCamera, p: np.ndarray):
+    """Camera ``cam``'s pixel coordinates (u, v) of ``p`` and their Jacobian with respect
+    to the world point, shape (2, 3)."""
+    x = cam.R @ (p - cam.c)
+    proj = np.array([cam.cx + cam.f * x[0] / x[2], cam.cy + cam.f * x[1] / x[2]])
+    dproj_dx = cam.f / x[2] * np.array([[1, 0, -x[0] / x[2]], [0, 1, -x[1] / x[2]]])
+    return proj, dproj_dx @ cam.R

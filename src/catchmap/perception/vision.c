@@ -204,6 +204,17 @@ static void project(const double *cam, const double p[3], double uv[2], double x
     uv[1] = cam[26] + cam[24] * x[1] / x[2];
 }
 
+/* project, with the Jacobian of (u, v) with respect to the world point: J (2 x 3). */
+static void project_jacobian(const double *cam, const double p[3], double uv[2], double J[2][3])
+{
+    const double *R = cam + 12;
+    double x[3];
+    project(cam, p, uv, x);
+    const double s = cam[24] / x[2];
+    for (int row = 0; row < 2; row++)
+        for (int j = 0; j < 3; j++) J[row][j] = s * (R[3 * row + j] - x[row] / x[2] * R[6 + j]);
+}
+
 /* The ball's discs (u, v, rho) [px] over an exposure, as stereo.StereoVision.frame forms
  * them: at `blur` positions p - v lag, lag = exposure j / max(blur - 1, 1), those in front
  * of the camera (image.projected_disc). Returns how many were written to out. */
@@ -286,18 +297,13 @@ double cm_triangulate(const double *cams, const double *uvs, int n, int refine, 
     for (int it = 0; it < refine; it++) {
         double H[3][3] = {{0}}, g[3] = {0}, step[3];
         for (int k = 0; k < n; k++) {
-            const double *cam = cams + CAM * k, *R = cam + 12;
-            double uv[2], x[3];
-            project(cam, p, uv, x);
-            const double s = cam[24] / x[2];
+            double uv[2], J[2][3];
+            project_jacobian(cams + CAM * k, p, uv, J);
             for (int row = 0; row < 2; row++) {
                 const double res = uv[row] - uvs[2 * k + row];
-                double J[3];
-                for (int j = 0; j < 3; j++)
-                    J[j] = s * (R[3 * row + j] - x[row] / x[2] * R[6 + j]);
                 for (int i = 0; i < 3; i++) {
-                    for (int j = 0; j < 3; j++) H[i][j] += J[i] * J[j];
-                    g[i] -= J[i] * res;
+                    for (int j = 0; j < 3; j++) H[i][j] += J[row][i] * J[row][j];
+                    g[i] -= J[row][i] * res;
                 }
             }
         }
@@ -324,16 +330,11 @@ int cm_point_covariance(const double *cams, int n, const double *p, double sigma
 {
     double H[3][3] = {{0}};
     for (int k = 0; k < n; k++) {
-        const double *cam = cams + CAM * k, *R = cam + 12;
-        double uv[2], x[3];
-        project(cam, p, uv, x);
-        const double s = cam[24] / x[2];
-        for (int row = 0; row < 2; row++) {
-            double J[3];
-            for (int j = 0; j < 3; j++) J[j] = s * (R[3 * row + j] - x[row] / x[2] * R[6 + j]);
+        double uv[2], J[2][3];
+        project_jacobian(cams + CAM * k, p, uv, J);
+        for (int row = 0; row < 2; row++)
             for (int i = 0; i < 3; i++)
-                for (int j = 0; j < 3; j++) H[i][j] += J[i] * J[j];
-        }
+                for (int j = 0; j < 3; j++) H[i][j] += J[row][i] * J[row][j];
     }
     double C[3][3];
     for (int i = 0; i < 3; i++)
