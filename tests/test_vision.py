@@ -213,7 +213,9 @@ def test_the_detector_follows_the_image_not_the_truth(sim):
     """Frames showing a ball where the simulation's ball is not: perception follows them."""
     import mujoco
 
-    vision = StereoVision(sim, VisionConfig(pixel_noise=0.02))
+    # The Python path, whose frames can be replaced (the compiled exposure forms them in C,
+    # bit for bit these: tests/test_compiled_exposure.py).
+    vision = StereoVision(sim, VisionConfig(pixel_noise=0.02), compiled=False)
     sim.reset()
     adr = sim.index.ball_qpos
     sim.data.qpos[adr : adr + 3] = (2.5, 0.3, 1.5)  # the truth

@@ -29,15 +29,17 @@ def compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "gcc"))
 
 
-def build(source: Path, library: Path, flags: tuple[str, ...] = ("-O2",)) -> bool:
-    """Compile ``source`` into the shared library ``library`` (replaced atomically);
-    returns whether it was built."""
+def build(
+    source: Path, library: Path, flags: tuple[str, ...] = ("-O2",), libs: tuple[str, ...] = ()
+) -> bool:
+    """Compile ``source`` into the shared library ``library`` (replaced atomically), linked
+    with ``libs`` (linker arguments after the source); returns whether it was built."""
     cc = compiler()
     if cc is None:
         return False
     built = source.with_suffix(".so")
     result = subprocess.run(
-        [cc, *flags, "-shared", "-fPIC", "-o", str(built), str(source), "-lm"],
+        [cc, *flags, "-shared", "-fPIC", "-o", str(built), str(source), *libs, "-lm"],
         capture_output=True,
         text=True,
     )
@@ -47,10 +49,12 @@ def build(source: Path, library: Path, flags: tuple[str, ...] = ("-O2",)) -> boo
     return True
 
 
-def cached_library(name: str, write_source, flags: tuple[str, ...] = ("-O2",)) -> Path | None:
+def cached_library(
+    name: str, write_source, flags: tuple[str, ...] = ("-O2",), libs: tuple[str, ...] = ()
+) -> Path | None:
     """The shared library ``name`` (a file name stem that holds its key) in the cache,
-    built if missing from the C source that ``write_source(path)`` writes; None without a
-    compiler or if it does not compile."""
+    built if missing from the C source that ``write_source(path)`` writes (linked with
+    ``libs``); None without a compiler or if it does not compile."""
     if compiler() is None:
         return None
     folder = cache_dir()
@@ -61,11 +65,13 @@ def cached_library(name: str, write_source, flags: tuple[str, ...] = ("-O2",)) -
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         source = Path(tmp) / f"{name}.c"
         write_source(source)
-        return library if build(source, library, flags) else None
+        return library if build(source, library, flags, libs) else None
 
 
-def compiled_source(name: str, text: str, flags: tuple[str, ...] = ("-O2",)) -> Path | None:
-    """The shared library of the C source ``text`` in the cache, compiled if missing; None
-    without a compiler or if it does not compile."""
-    key = hashlib.sha256((text + " ".join(flags)).encode()).hexdigest()[:20]
-    return cached_library(f"{name}_{key}", lambda path: path.write_text(text), flags)
+def compiled_source(
+    name: str, text: str, flags: tuple[str, ...] = ("-O2",), libs: tuple[str, ...] = ()
+) -> Path | None:
+    """The shared library of the C source ``text`` in the cache, compiled if missing (linked
+    with ``libs``); None without a compiler or if it does not compile."""
+    key = hashlib.sha256((text + " ".join(flags + libs)).encode()).hexdigest()[:20]
+    return cached_library(f"{name}_{key}", lambda path: path.write_text(text), flags, libs)

@@ -89,7 +89,10 @@ def _plausible(p_meas) -> np.ndarray | None:
     if p_meas is None:
         return None
     p = np.asarray(p_meas, dtype=float)
-    if p.shape != (3,) or not np.all(np.isfinite(p)) or np.max(np.abs(p)) > MAX_RANGE_M:
+    if p.shape != (3,):
+        return None
+    # np.isfinite and np.abs on floats: every coordinate finite and within range.
+    if not all(math.isfinite(x) and abs(x) <= MAX_RANGE_M for x in p.tolist()):
         return None
     return p
 
@@ -104,6 +107,18 @@ class BallEstimator:
         self._isotropic = config.meas_sigma_m**2 * np.eye(3)
         # The compiled filter knows gravity and drag only: a spinning model runs in Python.
         self._lib = native.library() if ball.lift_coefficient == 0 else None
+        # Its arrays, at addresses taken once (NumPy's address costs microseconds): the
+        # state and covariance are moved into these where they are new (see _addresses).
+        self._x, self._P, self._z, self._R, self._out = (
+            np.empty(6),
+            np.empty((6, 6)),
+            np.empty(3),
+            np.empty((3, 3)),
+            np.empty(9),
+        )
+        self._x_at, self._P_at, self._z_at, self._R_at, self._out_at = (
+            a.ctypes.data for a in (self._x, self._P, self._z, self._R, self._out)
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -125,14 +140,8 @@ class BallEstimator:
             return
         if self._lib is not None:
             q = self.config.accel_sigma**2
-            self._lib.cm_predict(
-                self.x.ctypes.data,
-                self.P.ctypes.data,
-                dt,
-                self.ball.drag_per_speed2,
-                self.ball.gravity,
-                q,
-            )
+            x_at, P_at = self._addresses()
+            self._lib.cm_predict(x_at, P_at, dt, self.ball.drag_per_speed2, self.ball.gravity, q)
             return
         _, p, v = integrate_flight(self.x[:3], self.x[3:], dt, dt_s=dt, substeps=1, ball=self.ball)
         vel = self.x[3:]
@@ -220,11 +229,9 @@ class BallEstimator:
         ``_NOT_FINITE``."""
         gate = self.config.gate if self.accepted > 3 else 0.0
         if self._lib is not None:
-            z = np.ascontiguousarray(p_meas, dtype=float)
-            R = np.ascontiguousarray(R, dtype=float)
-            return self._lib.cm_update(
-                self.x.ctypes.data, self.P.ctypes.data, z.ctypes.data, R.ctypes.data, gate
-            )
+            self._z[:], self._R[:] = p_meas, R
+            x_at, P_at = self._addresses()
+            return self._lib.cm_update(x_at, P_at, self._z_at, self._R_at, gate)
         S = self.P[:3, :3] + R
         y = p_meas - self.x[:3]
         if gate > 0 and y @ np.linalg.solve(S, y) > gate:
@@ -235,6 +242,18 @@ class BallEstimator:
         self.P = 0.5 * (self.P + self.P.T)
         finite = np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))
         return _FUSED if finite else _NOT_FINITE
+
+    def _addresses(self) -> tuple[int, int]:
+        """The addresses of x and P for the compiled filter, which updates them in place:
+        a new state or covariance (a start, a restart) is first copied into the fixed
+        buffers, and x and P are those buffers from then on."""
+        if self.x is not self._x:
+            self._x[:] = self.x
+            self.x = self._x
+        if self.P is not self._P:
+            self._P[:] = self.P
+            self.P = self._P
+        return self._x_at, self._P_at
 
     def _new_path(self) -> bool:
         """Restart from the gated measurements in a row where they are a flight of their
@@ -292,9 +311,10 @@ class BallEstimator:
         if not (-1e-9 <= dt <= self.config.max_predict_s):
             return BallState(time_s, nan, nan, nan, False)
         if dt > 0 and self._lib is not None:
-            out = np.empty(9)
             k = -self.ball.drag_per_speed2
-            self._lib.cm_flight(self.x.ctypes.data, dt, 2, k, self.ball.gravity, out.ctypes.data)
+            x_at, _ = self._addresses()
+            self._lib.cm_flight(x_at, dt, 2, k, self.ball.gravity, self._out_at)
+            out = self._out
             return BallState(time_s, out[:3].copy(), out[3:6].copy(), out[6:].copy())
         if dt > 0:
             _, p, v = integrate_flight(

@@ -72,6 +72,60 @@ def buffers(pixels: int) -> Buffers:
     return Buffers(pixels)
 
 
+_STEREO_SIGNATURES = {
+    "cm_stereo_new": (_P, [_P, _P, _P, _P]),
+    "cm_stereo_free": (None, [_P]),
+    "cm_stereo_reset": (None, [_P]),
+    "cm_stereo_expose": (_I, [_P, _P, _P, _P, _P]),
+}
+
+
+def stereo_library() -> ctypes.CDLL | None:
+    """``vision.c`` with ``exposure.c`` (one stereo exposure in one call), linked with
+    MuJoCo's library (``mj_ray``) and NumPy's ``libnpyrandom`` (the Generator's normals);
+    None where :func:`library` is None or either is missing."""
+    return None if library() is None else _stereo_library()
+
+
+@functools.cache
+def _stereo_library() -> ctypes.CDLL | None:
+    paths = _linked_paths()
+    if paths is None:
+        return None
+    (mujoco_dir, mujoco_lib), (numpy_dir, numpy_version) = paths
+    folder = resources.files("catchmap.perception")
+    text = "".join(folder.joinpath(f).read_text() for f in ("vision.c", "exposure.c"))
+    flags = (*FLAGS, f"-I{mujoco_dir}/include", f"-DCATCHMAP_NUMPY={numpy_version}")
+    libs = (f"-L{numpy_dir}", "-lnpyrandom", f"{mujoco_dir}/{mujoco_lib}")
+    path = compiled_source("catchmap_stereo", text, flags, (*libs, f"-Wl,-rpath,{mujoco_dir}"))
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    for name, (restype, argtypes) in _STEREO_SIGNATURES.items():
+        function = getattr(lib, name)
+        function.restype, function.argtypes = restype, argtypes
+    return lib
+
+
+def _linked_paths():
+    """((MuJoCo's folder, its library's file name), (NumPy's libnpyrandom folder, NumPy's
+    version)), or None where the wheels lack the headers or libraries."""
+    import mujoco
+    import numpy
+
+    mujoco_dir = os.path.dirname(mujoco.__file__)
+    mujoco_lib = f"libmujoco.so.{mujoco.__version__}"
+    numpy_dir = os.path.join(os.path.dirname(numpy.__file__), "random", "lib")
+    needed = (
+        os.path.join(mujoco_dir, "include", "mujoco", "mujoco.h"),
+        os.path.join(mujoco_dir, mujoco_lib),
+        os.path.join(numpy_dir, "libnpyrandom.a"),
+    )
+    if not all(os.path.exists(path) for path in needed):
+        return None
+    return (mujoco_dir, mujoco_lib), (numpy_dir, numpy.__version__)
+
+
 @functools.cache
 def library() -> ctypes.CDLL | None:
     """The compiled vision functions, or None (no compiler, or disabled)."""

@@ -23,6 +23,7 @@ from catchmap.errors import InvalidParameter
 from catchmap.perception import native
 from catchmap.perception.camera import PinholeCamera
 from catchmap.perception.detector import MIN_FILL, BallDetector, find_blobs
+from catchmap.perception.exposure import CompiledExposure
 from catchmap.perception.image import Frame, background, projected_disc
 from catchmap.perception.triangulation import point_covariance, triangulate
 
@@ -108,7 +109,10 @@ class StereoVision:
     Args:
         sim: the :class:`catchmap.sim.simulation.Simulation` (the world the images show).
         config: the vision system. mode: ``stereo`` (rasterized disc) or ``rendered``
-        (MuJoCo's RGB frames). cameras: camera names in the scene.
+        (MuJoCo's RGB frames). cameras: camera names in the scene. compiled: each
+        exposure's camera work in one C call where it applies
+        (:class:`catchmap.perception.exposure.CompiledExposure`, bit for bit the Python
+        path's); False: the Python path.
     """
 
     def __init__(
@@ -117,6 +121,7 @@ class StereoVision:
         config: VisionConfig = VisionConfig(),
         mode: str = "stereo",
         cameras: tuple[str, ...] = ("cam_left", "cam_right"),
+        compiled: bool = True,
     ) -> None:
         import mujoco
 
@@ -155,6 +160,7 @@ class StereoVision:
         self._mid_exposure = 0.5 * config.exposure_s if smeared else 0.0
         self._next_exposure = 0.0
         self._renderer = None
+        self._compiled = CompiledExposure.make(self) if compiled else None
         if mode == "rendered":
             from catchmap.sim.render import _renderer
 
@@ -183,6 +189,8 @@ class StereoVision:
         self._next_exposure = float(self.sim.data.time)
         for detector in self.detectors:
             detector.reset()
+        if self._compiled is not None:
+            self._compiled.reset()
         if seed is not None:
             self.rng = np.random.default_rng(seed)
 
@@ -262,6 +270,16 @@ class StereoVision:
         return out
 
     def _expose(self, time_s: float) -> None:
+        if self._compiled is not None:
+            p, uvs, rms, cov = self._compiled.expose(self.rng)
+        else:
+            p, uvs, rms, cov = self._camera_work()
+        t_s, available_s = time_s - self._mid_exposure, time_s + self.config.latency_s
+        self.queue.append(Measurement(t_s, available_s, p, uvs, rms, cov))
+
+    def _camera_work(self):
+        """Both cameras' frames now: (point or None, each camera's centroid or None, the RMS
+        reprojection error [px], the point's covariance or None)."""
         uvs = []
         for k, detector in enumerate(self.detectors):
             lost = self.config.frame_loss > 0 and self.rng.random() < self.config.frame_loss
@@ -275,8 +293,7 @@ class StereoVision:
                 p = None
             elif self.config.centroid_sigma_px > 0:
                 cov = self._covariance(cams, p)
-        t_s, available_s = time_s - self._mid_exposure, time_s + self.config.latency_s
-        self.queue.append(Measurement(t_s, available_s, p, tuple(uvs), rms, cov))
+        return p, tuple(uvs), rms, cov
 
     def _cut(self, seen, p) -> bool:
         """Whether a camera's disc of the (nominal) ball at ``p`` reaches the image's
