@@ -93,6 +93,10 @@ class CompiledExposure:
         cov = np.array(out[12:21]).reshape(3, 3) if out[11] else None
         return p, uvs, out[10], cov
 
+    def __reduce__(self):
+        # Its detectors live in C memory that a copy would share (and free twice).
+        raise TypeError("a compiled stereo exposure cannot be copied: build the vision anew")
+
     def __del__(self) -> None:
         handle, self._handle = getattr(self, "_handle", None), None
         if handle:
