@@ -152,3 +152,50 @@ def test_the_float_forms_of_the_cycle_are_the_array_forms():
         safe = shield.safe(ref.q, ref.qd).all() and (np.abs(ref.qd) <= robot.qd_max).all()
         arm = (shield.arm_decel, shield.arm_low, shield.arm_high)
         assert passes == bool(safe and shield.safe(ref.q, np.zeros(4), *arm).all())
+
+
+class _Counting:
+    """A sensor that counts its calls."""
+
+    def __init__(self, sensor) -> None:
+        self.sensor, self.calls = sensor, 0
+
+    def reset(self, seed=None) -> None:
+        self.sensor.reset(seed=seed)
+
+    def __call__(self, time_s):
+        self.calls += 1
+        return self.sensor(time_s)
+
+
+class _Blind:
+    """A controller without ``watching``: it is given the ball on every cycle."""
+
+    def __init__(self, controller) -> None:
+        self.controller = controller
+
+    def reset(self) -> None:
+        self.controller.reset()
+
+    def step(self, time_s, ball, joints):
+        return self.controller.step(time_s, ball, joints)
+
+
+@pytest.mark.parametrize(("family", "vision"), [("paper", "stereo"), ("late", "stereo")])
+def test_no_frames_after_the_controller_stops_watching_and_the_same_record(family, vision):
+    import json
+    from dataclasses import asdict
+
+    throw = generate_throws(1, seed=8, scenario=family)[0]
+    records, calls = [], []
+    for wrap in (False, True):
+        rig = build_rig(vision=vision)
+        if wrap:
+            rig.controller = _Blind(rig.controller)
+        rig.sensor = _Counting(rig.sensor)
+        records.append(json.dumps(asdict(run_throw(throw, rig))))  # NaN equal to NaN
+        calls.append(rig.sensor.calls)
+        controller = rig.controller.controller if wrap else rig.controller
+        assert not controller.watching  # caught, declined or dropped: it moved on its own
+    assert records[0] == records[1]
+    assert calls[1] == json.loads(records[1])["sim_steps"] > calls[0] > 0

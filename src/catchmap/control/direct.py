@@ -195,6 +195,13 @@ class CatchController:
         self._guard.reset()
 
     @property
+    def watching(self) -> bool:
+        """Whether the ball still matters to this controller: before the catch (``wait``,
+        ``track``); after it, and after a decline or a fault, it moves on its own
+        reference and never looks at the ball again until ``reset()``."""
+        return self.phase in ("wait", "track")
+
+    @property
     def t_close_s(self) -> float | None:
         """When the hand was told to close [s] (None: not yet)."""
         return self.hand.t_close_s

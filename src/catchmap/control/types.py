@@ -71,6 +71,11 @@ class Controller(Protocol):
     ``reset()`` before each throw; ``step(time_s, ball, joints)`` once per control cycle
     with the time [s], the ball as perceived (None or ``valid=False``: no track) and the
     measured joints, returning the :class:`Command` to apply until the next cycle.
+
+    A controller may also have ``watching``, whether it still uses the ball it is given:
+    once it is False, the rest of the throw's cycles get ``ball=None`` and the cameras are
+    not simulated for them (:func:`catchmap.evaluation.episode.simulate`), until
+    ``reset()``. Without it, every cycle gets the ball as perceived.
     """
 
     def reset(self) -> None: ...

@@ -155,7 +155,11 @@ def run_throw(
 
 def simulate(rig: Rig, throw: Throw, log: Log | None = None, trace: list | None = None) -> Monitor:
     """The closed loop at the scene's time step until the throw is over (the rig reset for
-    it first); returns what was measured, to be judged."""
+    it first); returns what was measured, to be judged.
+
+    Once the controller says it no longer watches the ball (``watching`` False: after the
+    catch, a decline or a fault), its cycles get no ball and the cameras form no frames
+    for them: nothing reads them then (its records are the same either way)."""
     sim, controller = rig.sim, rig.controller
     controller.reset()
     sim.reset(rig.q_start, throw)
@@ -163,12 +167,14 @@ def simulate(rig: Rig, throw: Throw, log: Log | None = None, trace: list | None 
     rig.sensor.reset(seed=zlib.crc32(throw.name.encode()))
     monitor = Monitor(sim, rig.robot, estimate_errors=rig.vision != "ideal")
     sensor, data, t_end = rig.sensor, sim.data, throw.t_s[-1] + 1.5
+    watching = True
     while data.time < t_end:
         t = float(data.time)
         q, qd = sim.arm_state()
         if trace is not None:
             trace.append((t, sim.ball_position()))
-        ball = sensor(t)
+        watching = watching and getattr(controller, "watching", True)
+        ball = sensor(t) if watching else None
         monitor.before_step(ball)
         command = controller.step(t, ball, JointState(q, qd))
         if log is not None:

@@ -71,8 +71,9 @@ class Monitor:
         self._t_last_hand = None
         self._t_moving = float(sim.data.time)  # rest is measured from the start on
 
-    def before_step(self, ball: BallState) -> None:
-        """The hand-ball state before this step, and the estimate's error of this cycle."""
+    def before_step(self, ball: BallState | None) -> None:
+        """The hand-ball state before this step, and the estimate's error of this cycle
+        (None: the controller was given no ball)."""
         sim = self.sim
         if math.isnan(self.pos_err):
             catch = sim.index.catch_body
@@ -83,7 +84,7 @@ class Monitor:
                     sim.body_velocity(catch) - sim.ball_velocity(),
                 ),
             )
-        if self.estimate_errors and ball.valid:
+        if self.estimate_errors and ball is not None and ball.valid:
             self._est_now = (
                 float(np.linalg.norm(ball.p - sim.ball_position())),
                 float(np.linalg.norm(ball.v - sim.ball_velocity())),
