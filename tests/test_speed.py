@@ -199,3 +199,19 @@ def test_no_frames_after_the_controller_stops_watching_and_the_same_record(famil
         assert not controller.watching  # caught, declined or dropped: it moved on its own
     assert records[0] == records[1]
     assert calls[1] == json.loads(records[1])["sim_steps"] > calls[0] > 0
+
+
+def test_the_compiled_flight_is_the_python_flight_bit_for_bit():
+    from catchmap.ball import flight
+
+    if flight._native() is None:
+        pytest.skip("no C compiler")
+    for family in ("paper", "deflect", "gust", "spin", "lob", "stray"):
+        for throw in generate_throws(4, seed=23, scenario=family):
+            n = round(float(throw.t_s[-1] - throw.t_s[0]) / 1e-3)
+            compiled, python = (
+                flight._fly_one(throw, n, 1e-3),
+                flight._fly_one_python(throw, n, 1e-3),
+            )
+            for ours, theirs in zip(compiled, python, strict=True):
+                np.testing.assert_array_equal(ours, theirs)

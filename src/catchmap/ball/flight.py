@@ -279,7 +279,53 @@ def fly_many(throws: list[Throw], duration_s: float, dt_s: float = 1e-3):
 def _fly_one(throw: Throw, n: int, dt_s: float):
     """:func:`fly_many` of one throw on floats, operation for operation the same (every
     sum in the same order, a zero added where the array form adds one), bit for bit,
-    without arrays per operation: (t_s, p, v, a) with shapes (n+1,) and (n+1, 3)."""
+    without arrays per operation: (t_s, p, v, a) with shapes (n+1,) and (n+1, 3). The same
+    operations compiled (``flight.c``) where there is a C compiler."""
+    lib = _native()
+    if lib is None:
+        return _fly_one_python(throw, n, dt_s)
+    ball = throw.ball or DEFAULT_BALL
+    gust, gust_on, turn, rotation = _events([throw], n, dt_s)
+    x = np.concatenate(
+        [
+            np.asarray(throw.p_world[0], dtype=float),
+            np.asarray(throw.v_release, dtype=float),
+            [-ball.drag_per_speed2, -ball.gravity, ball.magnus_per_spin],
+            np.asarray(ball.spin, dtype=float),
+            gust[0],
+            rotation[0].ravel(),
+        ]
+    )
+    on = np.ascontiguousarray(gust_on[:, 0], dtype=np.uint8)
+    out = np.empty((n + 1, 9))
+    lib.cm_fly_one(x.ctypes.data, n, dt_s, int(turn[0]), on.ctypes.data, out.ctypes.data)
+    return np.arange(n + 1) * dt_s, out[:, :3].copy(), out[:, 3:6].copy(), out[:, 6:].copy()
+
+
+@functools.cache
+def _native():
+    """The compiled ``cm_fly_one``, or None (no C compiler, or ``CATCHMAP_NATIVE_FLIGHT=0``)."""
+    import ctypes
+    import os
+    from importlib import resources
+
+    from catchmap.native import compiled_source
+
+    if os.environ.get("CATCHMAP_NATIVE_FLIGHT", "1") == "0":
+        return None
+    text = resources.files("catchmap.ball").joinpath("flight.c").read_text()
+    path = compiled_source("catchmap_flight", text, ("-O2", "-ffp-contract=off"))
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    P = ctypes.c_void_p
+    lib.cm_fly_one.restype = None
+    lib.cm_fly_one.argtypes = [P, ctypes.c_int, ctypes.c_double, ctypes.c_int, P, P]
+    return lib
+
+
+def _fly_one_python(throw: Throw, n: int, dt_s: float):
+    """:func:`_fly_one` in Python (the reference of ``flight.c``)."""
     h = dt_s / 4
     hh, h6 = 0.5 * h, h / 6.0
     ball = throw.ball or DEFAULT_BALL
