@@ -213,3 +213,23 @@ def test_feasibility_is_independent_of_alpha_and_separates_the_profiles():
     assert fast_arm.feasible and not stock_arm.feasible
     assert stock_arm.ratio[3] > 4.0, "the stock elbow is several times too slow"
     assert "NOT feasible" in stock_arm.line()
+
+
+def test_the_start_terms_are_the_motions_at_zero_alpha_bit_for_bit(mapping):
+    for family in ("paper", "late", "lob", "wide"):
+        states = flight_states(generate_throws(1, seed=31, scenario=family)[0])
+        for k in range(0, len(states.t_s), 41):
+            p, v, a = states.p[k], states.v[k], states.a[k]
+            try:
+                full = mapping.motion(mapping.zero_alpha(), p, v, a)
+            except MappingError:
+                with pytest.raises(MappingError):
+                    mapping.start_terms(p, v, a)
+                continue
+            start = mapping.start_terms(p, v, a)
+            for name in ("q_c", "qd_c", "phi", "phi_d", "q_map"):
+                np.testing.assert_array_equal(getattr(start, name), getattr(full, name))
+    with pytest.raises(MappingError, match="acceleration"):
+        mapping.start_terms(states.p[0], states.v[0], np.full(3, np.nan))
+    _, d1, d2 = basis(mapping.spec, mapping.spec.offset, second=False)
+    assert d2 is None and np.array_equal(d1, basis(mapping.spec, mapping.spec.offset)[1])

@@ -254,7 +254,7 @@ class CatchController:
 
     def _start(self, time_s, ball, q, qd) -> None:
         try:
-            state0 = self.mapping.motion(self.mapping.zero_alpha(), ball.p, ball.v, ball.a)
+            state0 = self.mapping.start_terms(ball.p, ball.v, ball.a)
         except MappingError as exc:
             self._fail(q, qd, f"mapping: {exc}")
             return

@@ -24,6 +24,18 @@ from catchmap.mapping.spec import MappingSpec, basis
 
 
 @dataclass(frozen=True)
+class StartTerms:
+    """The mapping at a ball first seen, as the start correction reads it (the fields of
+    :class:`MappingState` of the same names)."""
+
+    q_c: np.ndarray
+    qd_c: np.ndarray
+    phi: np.ndarray
+    phi_d: np.ndarray
+    q_map: np.ndarray
+
+
+@dataclass(frozen=True)
 class MappingState:
     """The mapping evaluated at one ball state.
 
@@ -164,6 +176,22 @@ class Mapping:
         return MappingState(
             q, qd, qdd, tau, q_c, qd_c, qdd_c, phi, phi_d, phi_dd, residual, q_map.copy()
         )
+
+    def start_terms(self, r: np.ndarray, rd: np.ndarray, rdd: np.ndarray) -> StartTerms:
+        """What the start correction needs of :meth:`motion` at a ball first seen (no warm
+        start): the same numbers, without the accelerations and torques it does not use.
+
+        Raises:
+            MappingError: as :meth:`motion` does.
+        """
+        q_map, _ = self.solve(r, None)
+        for name, value in (("velocity", rd), ("acceleration", rdd)):
+            if not np.all(np.isfinite(value)):
+                raise MappingError(f"ball {name} must be finite, got {value!r}")
+        qd_map = np.linalg.solve(self.kin.jacobian(q_map), rd)
+        phi, d1, _ = basis(self.spec, q_map, second=False)
+        q_c, qd_c = self.full(q_map), self.full(qd_map, nominal=False)
+        return StartTerms(q_c, qd_c, phi, d1 @ qd_map, q_map.copy())
 
     def zero_alpha(self) -> np.ndarray:
         """α = 0: the mapping without free term, shape (K, m)."""

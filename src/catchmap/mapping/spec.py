@@ -90,11 +90,13 @@ class MappingSpec:
         return powers
 
 
-def basis(spec: MappingSpec, q_mapped: np.ndarray):
+def basis(spec: MappingSpec, q_mapped: np.ndarray, second: bool = True):
     """Monomials φ(q) of eq. 9 with their first and second derivatives.
 
     Args:
         q_mapped: the mapped joints' angles in [rad], shape (..., 3).
+        second: whether to form the second derivatives (False: None in their place; φ and
+            ∂φ/∂q are the same numbers either way).
 
     Returns:
         φ of shape (..., K), ∂φ/∂q of shape (..., K, 3) and ∂²φ/∂q² of shape (..., K, 3, 3),
@@ -112,13 +114,14 @@ def basis(spec: MappingSpec, q_mapped: np.ndarray):
     n = powers.shape[1]
     phi = np.prod(t0, axis=-1)
     d1 = np.empty((*phi.shape, n))
-    d2 = np.empty((*phi.shape, n, n))
+    d2 = np.empty((*phi.shape, n, n)) if second else None
     for a in range(n):
-        for b in range(n):
+        for b in range(n) if second else (a,):
             factors = [t0[..., c] for c in range(n) if c not in (a, b)]
             rest = np.prod(factors, axis=0) if factors else np.ones_like(phi)
             if a == b:
-                d2[..., a, a] = t2[..., a] * rest / scale[a] ** 2
+                if second:
+                    d2[..., a, a] = t2[..., a] * rest / scale[a] ** 2
                 d1[..., a] = t1[..., a] * rest / scale[a]
             else:
                 d2[..., a, b] = t1[..., a] * t1[..., b] * rest / (scale[a] * scale[b])
