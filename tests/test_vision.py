@@ -275,6 +275,7 @@ def test_a_slow_camera_keeps_the_ball_it_acquired():
 
 def test_only_image_formation_reads_the_true_ball():
     import ast
+    import re
     from pathlib import Path
 
     import catchmap.perception as perception
@@ -289,6 +290,15 @@ def test_only_image_formation_reads_the_true_ball():
                     readers.add(f"{path.stem}.{node.name}")
     # The camera images (formation) and the ideal sensor, which is the truth by definition.
     assert readers == {"stereo.frame", "pipeline.__call__"}, readers
+    # In the C, the compiled exposure reads the true ball from mjData to form the images
+    # (its discs and its occlusion ray), and nothing else reads the simulation's state.
+    c_readers = set()
+    for path in Path(perception.__file__).parent.glob("*.c"):
+        for body in re.split(r"\n(?=[^\s{}])", path.read_text()):
+            header = re.match(r"[\w\s\*]+?\b(\w+)\(", body)
+            if header and re.search(r"\bd->(qpos|qvel|xpos|xquat|sensordata)", body):
+                c_readers.add(f"{path.stem}.{header.group(1)}")
+    assert c_readers == {"exposure.cm_stereo_expose"}, c_readers
 
 
 def test_a_window_wholly_outside_the_image_is_empty():

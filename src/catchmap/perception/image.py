@@ -1,6 +1,7 @@
 """Image formation: what each camera's 128×128 image holds at an exposure.
 
-This is the one place in perception that reads the ball's true position: it draws the
+This is the one place in perception that reads the ball's true position (with its
+compiled form, ``exposure.c``, which forms the same images in C): it draws the
 ball's projected disc (supersampled, smeared over the exposure by its motion), over a
 background that may hold clutter and a distractor blob, with pixel noise. A frame is
 formed lazily: the detector asks for the pixels it reads (the full frame to acquire, a
