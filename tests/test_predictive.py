@@ -74,7 +74,7 @@ def test_the_plan_reaches_the_catch_state_at_the_predicted_time():
     controller = PredictiveController(ROBOT, LEARNED, once=True)
     throw = generate_throws(1, seed=3)[0]
     states = flight_states(throw)
-    _feed(controller, states, 5)
+    _feed(controller, states, 15)
     plan, crossing = controller._trajectory, controller.crossing
     q_target, qd_target = controller._catch_state(crossing)
     # Ruckig's trajectory ends in the catch state, on time (the time is its minimum
@@ -89,6 +89,44 @@ def test_the_plan_reaches_the_catch_state_at_the_predicted_time():
     np.testing.assert_allclose(ROBOT.catch_position(q_end), crossing.p, atol=1e-6)
     jac = ROBOT.catch_jacobian(q_end)[:, mapping.mapped]
     np.testing.assert_allclose(jac @ qd_end[mapping.mapped], crossing.v, atol=1e-6)
+
+
+def test_predict_once_waits_for_its_prediction_to_settle():
+    from catchmap.control.predictive import SETTLE_M, SETTLE_S
+
+    throw = generate_throws(1, seed=0)[0]  # one whose plan need not start at once
+    states = flight_states(throw)
+    # The truth from the first cycle: the prediction does not move, so the plan is made
+    # as soon as there is one SETTLE_S old to compare with.
+    exact = PredictiveController(ROBOT, LEARNED, once=True)
+    phases = [c.phase for c in _feed(exact, states, 20)]
+    assert phases.index("track") == round(SETTLE_S / 1e-3)
+    # A velocity estimate that is 1 m/s off at first and converges: no plan while the
+    # predicted crossing still moves more than SETTLE_M in SETTLE_S, then one.
+    rough = dataclasses.replace(
+        states, v=states.v + np.outer(np.exp(-np.arange(len(states.t_s)) / 25.0), [0, 1, 0])
+    )
+    waiting = PredictiveController(ROBOT, LEARNED, once=True)
+    phases = [c.phase for c in _feed(waiting, rough, 150)]
+    start = phases.index("track")
+    near = waiting.mapping.near_side
+
+    def crossing_at(k):
+        return predict_crossing(
+            rough.t_s[k], rough.p[k], rough.v[k], near.o, np.linalg.norm(near.p0)
+        ).p
+
+    lag = round(SETTLE_S / 1e-3)
+    assert start > lag
+    for k in range(lag, start):  # (a paper throw leaves time: no deadline forced it)
+        assert np.linalg.norm(crossing_at(k) - crossing_at(k - lag)) > SETTLE_M
+    assert np.linalg.norm(crossing_at(start) - crossing_at(start - lag)) <= SETTLE_M
+    assert waiting.replans == 1  # planned once, and kept
+    # A throw whose plan needs the highest effort from the first sight cannot wait.
+    urgent = PredictiveController(ROBOT, LEARNED, once=True)
+    hurried = flight_states(generate_throws(1, seed=3)[0])
+    assert _feed(urgent, hurried, 1)[0].phase == "track"
+    assert urgent._needed == urgent.efforts[-1]
 
 
 def test_a_re_plan_follows_a_deflection_and_the_once_plan_does_not():

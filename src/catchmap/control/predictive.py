@@ -17,8 +17,12 @@ limits, and the torque they leave is what coupling, gravity and tracking need.
 prediction changes, from the measured joints: the arm's tracking error is folded into the
 new plan rather than fought by the servo (re-planning from the reference instead caught 35
 of 40 paper throws, against 39). A new plan replaces the old only where it still arrives in
-time. ``once=True`` plans once, on the first ball it is given (the track confirmed) whose
-predicted flight reaches the surface, and never revises it: the open-loop interceptor.
+time. ``once=True`` plans once and never revises it, the open-loop interceptor: on the
+first ball it is given (the track confirmed) whose predicted flight reaches the surface
+*and* whose predicted crossing has settled (within ``SETTLE_M`` of the one predicted
+``SETTLE_S`` before), or sooner where it can wait no longer (only its highest effort still
+arrives on time). Planned on the first confirmed ball, as it was, it spent its one plan
+on the estimate's roughest velocity.
 Everything else is the direct controller's: the limit shield, computed-torque tracking,
 the hand closing on the predicted catch time, the catch declared when the ball crosses the
 catching surface, the follow-through and the brake, the guard.
@@ -49,6 +53,11 @@ EFFORTS = (0.3, 0.45, 0.6, 0.75, 0.9)
 # After the planned arrival, how long the arm moves on at the catch velocity waiting for
 # the ball to cross the surface before the catch is given up [s].
 OVERRUN_S = 0.05
+# predict-once commits to its one plan when the crossing it predicts has settled: within
+# SETTLE_M of the one it predicted SETTLE_S earlier [m], [s] (or when it can wait no
+# longer, see _start).
+SETTLE_M = 0.01
+SETTLE_S = 0.01
 
 
 class Crossing(NamedTuple):
@@ -172,6 +181,8 @@ class PredictiveController(CatchController):
         self._trajectory = None
         self._t_start = 0.0
         self._t_plan = -math.inf
+        self._needed = None  # the least effort of the last plan, before any margin
+        self._predicted: list[tuple[float, np.ndarray]] = []  # predict-once: (t, crossing)
 
     # --- the plan ----------------------------------------------------------------------
 
@@ -187,12 +198,30 @@ class PredictiveController(CatchController):
         # Accelerations from the torque limits in the pose the motion starts from.
         self._acc_full = self.robot.tau_max / np.diag(self.robot.mass_matrix(q))
         inp.target_acceleration = [0.0] * n
+        settled = not self.once or self._settled(time_s, ball)
         if not self._plan(time_s, ball, (*self._measured(q, qd), np.zeros(n))):
             # No crossing predicted from this estimate (an early one can miss the surface
             # by its velocity's error): wait, and predict again from the next.
             return
+        if not settled and self._needed is not None and self._needed < self.efforts[-1]:
+            # Its one plan, on a prediction still moving, while it can still wait: a plan
+            # below its highest effort arrives on time.
+            self._trajectory, self.crossing, self.replans, self.effort = None, None, 0, 0.0
+            return
         self.t0_s = self._t_ball = time_s
         self.phase = "track"
+
+    def _settled(self, time_s: float, ball) -> bool:
+        """predict-once: whether the crossing predicted now is within ``SETTLE_M`` of the
+        latest one predicted at least ``SETTLE_S`` before."""
+        crossing = predict_crossing(ball.t_s, ball.p, ball.v, self.center, self.radius, self.ball)
+        if crossing is None:
+            self._predicted.clear()
+            return False
+        earlier = [p for t, p in self._predicted if t <= time_s - SETTLE_S + 1e-9]
+        self._predicted.append((time_s, crossing.p))
+        del self._predicted[: max(0, len(self._predicted) - 64)]
+        return bool(earlier) and float(np.linalg.norm(crossing.p - earlier[-1])) <= SETTLE_M
 
     def _plan(self, time_s, ball, state) -> bool:
         """Predict the crossing from ``ball`` and plan from ``state`` (q, q̇, q̈) to it.
@@ -229,6 +258,7 @@ class PredictiveController(CatchController):
                 break
         if status in self._ok and (on_time or self._trajectory is None):
             self._trajectory, self._t_start, self.crossing = trajectory, time_s, crossing
+            self._needed = fraction if on_time else None
             if self.replans == 0:
                 # Margin for the prediction to move: one level above the least.
                 higher = [e for e in self.efforts if e > fraction]
