@@ -31,6 +31,30 @@ def test_ci_runs_the_readme_test_command():
     assert readme_commands()[1] in ci_lines
 
 
+def test_the_dependencies_are_ranges_and_the_constraints_pin_each_inside_them():
+    import tomllib
+
+    from packaging.requirements import Requirement
+    from packaging.utils import canonicalize_name
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    pins = {}
+    for line in (ROOT / "constraints.txt").read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, version = line.split("==")
+            pins[canonicalize_name(name)] = version.strip()
+    extras = project["optional-dependencies"].values()
+    declared = project["dependencies"] + [r for extra in extras for r in extra]
+    for requirement in map(Requirement, declared):
+        if requirement.name == "catchmap":
+            continue  # the test extra's own Ray extra
+        assert not any(spec.operator == "==" for spec in requirement.specifier), requirement
+        pinned = pins.get(canonicalize_name(requirement.name))
+        assert pinned is not None, f"{requirement.name} is not in constraints.txt"
+        assert requirement.specifier.contains(pinned), (requirement, pinned)
+    assert all("-c constraints.txt" in command for command in readme_commands())
+
+
 def _ruff():
     ruff = shutil.which("ruff") or str(Path(sys.executable).with_name("ruff"))
     if not Path(ruff).exists():
