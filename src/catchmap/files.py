@@ -164,3 +164,31 @@ def replaced_folder(path: str | os.PathLike[str], owned: Callable[[Path], bool])
             ) from None
         raise
     shutil.rmtree(old, ignore_errors=True)
+
+
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend (figures without a display)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def figure_png(fig, dpi: float | None = None) -> bytes:
+    """A matplotlib figure as PNG bytes (at ``dpi``, default the figure's); it is closed."""
+    import io
+
+    buffer = io.BytesIO()
+    if dpi is None:
+        fig.savefig(buffer, format="png")
+    else:
+        fig.savefig(buffer, format="png", dpi=dpi)
+    pyplot().close(fig)
+    return buffer.getvalue()
+
+
+def save_figure(fig, path: str | os.PathLike[str], dpi: float | None = None) -> None:
+    """Write a figure as a PNG, atomically (see :func:`write_atomic`); it is closed."""
+    write_atomic(path, figure_png(fig, dpi))

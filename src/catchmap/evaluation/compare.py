@@ -16,6 +16,7 @@ import numpy as np
 
 from catchmap.evaluation.record import ThrowRecord
 from catchmap.evaluation.stats import Summary
+from catchmap.files import pyplot, save_figure
 
 
 @dataclass(frozen=True)
@@ -161,30 +162,10 @@ def compare_controllers(
     return Comparison(records, summaries)
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path) -> None:
-    import io
-
-    from catchmap.files import write_atomic
-
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    _pyplot().close(fig)
-    write_atomic(path, buffer.getvalue())
-
-
 def plot_torque(comparison: Comparison, path: Path, title: str) -> None:
     """Torque use as a PNG: per joint and controller, the median over the throws of the
     peak |τ|/τ_max, with the 95th percentile as the whisker's top."""
-    plt = _pyplot()
+    plt = pyplot()
     names = list(comparison.records)
     fig, ax = plt.subplots(figsize=(7.5, 3.6), dpi=120)
     width = 0.8 / len(names)
@@ -202,12 +183,12 @@ def plot_torque(comparison: Comparison, path: Path, title: str) -> None:
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_success(comparison: Comparison, path: Path, title: str) -> None:
     """Success per controller with its 95% interval, as a PNG."""
-    plt = _pyplot()
+    plt = pyplot()
 
     names = list(comparison.summaries)
     rates = [comparison.summaries[n].success_rate for n in names]
@@ -228,4 +209,4 @@ def plot_success(comparison: Comparison, path: Path, title: str) -> None:
     ax.set_ylabel("caught [%] (95% CI)")
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from catchmap.errors import CatchmapError
-from catchmap.evaluation.compare import Comparison, _pyplot, _save
+from catchmap.evaluation.compare import Comparison
+from catchmap.files import pyplot, save_figure
 
 # What `--sweep AXIS=...` can sweep: (unit of the values given, label of the plot's axis,
 # low, high). fps and latency are the cameras' (VisionConfig.rate_hz, latency_s); distance
@@ -134,7 +135,7 @@ def _value(axis: str, value) -> str:
 def plot_study(study: Study, path: Path, title: str) -> None:
     """Success per point and controller with 95% intervals, as a PNG: grouped bars per
     family, or one curve per controller against the swept setting."""
-    plt = _pyplot()
+    plt = pyplot()
     names = study.controllers
     fig, ax = plt.subplots(figsize=(9.0, 3.8), dpi=120)
     for k, name in enumerate(names):
@@ -174,4 +175,4 @@ def plot_study(study: Study, path: Path, title: str) -> None:
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)

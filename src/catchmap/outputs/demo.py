@@ -152,12 +152,9 @@ def _summary_lines(throw, record, feasibility, profile, vision, warnings) -> tup
 
 
 def _joint_plot(robot, t, log, record, profile) -> bytes:
-    import io
+    from catchmap.files import figure_png, pyplot
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     q, q_des, tau = np.array(log.q), np.array(log.q_des), np.array(log.tau)
     fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True, constrained_layout=True)
@@ -184,7 +181,4 @@ def _joint_plot(robot, t, log, record, profile) -> bytes:
         title=f"catch of a default throw ({profile} profile); dotted line: the catch",
     )
     axes[1].set(xlabel="time from release [ms]", ylabel="torque / limit [-]")
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110)
-    plt.close(fig)
-    return buffer.getvalue()
+    return figure_png(fig, dpi=110)

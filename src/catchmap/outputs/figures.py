@@ -108,10 +108,9 @@ def figure2(
 
 def _plot(t, curves, i, q_alpha, tau_max, title) -> bytes:
     """The three panels as PNG bytes: elbow angle, elbow torque, shoulder torque."""
-    import matplotlib
+    from catchmap.files import figure_png, pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     shoulder = 1  # J2, shoulder pitch: where the optimization matters most
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), constrained_layout=True)
@@ -144,10 +143,7 @@ def _plot(t, curves, i, q_alpha, tau_max, title) -> bytes:
         ax.grid(alpha=0.3)
         ax.legend()
     fig.suptitle(title)
-    png = io.BytesIO()
-    fig.savefig(png, format="png", dpi=120)
-    plt.close(fig)
-    return png.getvalue()
+    return figure_png(fig, dpi=120)
 
 
 def _csv(t, curves, i) -> str:
