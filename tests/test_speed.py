@@ -215,3 +215,32 @@ def test_the_compiled_flight_is_the_python_flight_bit_for_bit():
             )
             for ours, theirs in zip(compiled, python, strict=True):
                 np.testing.assert_array_equal(ours, theirs)
+
+
+def test_the_streamed_crossing_is_the_stored_flights_crossing_bit_for_bit():
+    from catchmap.ball.flight import crossing_of_plane_x, first_crossing_x, integrate_flight
+
+    rng = np.random.default_rng(9)
+    for k, ball in enumerate(BALLS * 2):
+        b = 150
+        p0 = np.column_stack([rng.uniform(2, 4, b), rng.uniform(-1, 1, b), rng.uniform(0.5, 2, b)])
+        v0 = np.column_stack([rng.uniform(-12, 2, b), rng.uniform(-2, 2, b), rng.uniform(-1, 5, b)])
+        x_plane = rng.uniform(-0.5, 3.0, b)  # some never reached, some behind the start
+        duration = 0.3 + 0.2 * k
+        stored = crossing_of_plane_x(*integrate_flight(p0, v0, duration, ball=ball), x_plane)
+        streamed = first_crossing_x(p0, v0, duration, x_plane, ball=ball)
+        crossed = np.isfinite(stored[0])
+        assert 0 < crossed.sum() < b
+        for ours, theirs in zip(streamed, stored, strict=True):
+            np.testing.assert_array_equal(ours, theirs)
+
+
+def test_the_batched_acceleration_sums_the_speed_as_the_norm_does():
+    rng = np.random.default_rng(4)
+    for shape in ((5000, 3), (40, 30, 3)):
+        for scale in (1e-3, 1.0, 30.0):
+            v = rng.normal(0.0, scale, shape)
+            a = acceleration(v, DEFAULT_BALL)
+            expected = -DEFAULT_BALL.drag_per_speed2 * np.linalg.norm(v, axis=-1, keepdims=True) * v
+            expected[..., 2] -= DEFAULT_BALL.gravity
+            np.testing.assert_array_equal(a, expected)

@@ -31,7 +31,10 @@ def acceleration(
         return np.array(accel(*v.tolist()))
     if v.shape == (3,) and np.shape(extra) == (3,):
         return np.array(_Accel(ball, extra)(*v.tolist()))
-    speed = np.linalg.norm(v, axis=-1, keepdims=True)
+    # |v| as np.linalg.norm(v, axis=-1, keepdims=True) sums it, (x² + y²) + z², without the
+    # cost of a reduction along a 3-long axis (bit for bit: tests/test_speed.py).
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    speed = np.sqrt((x * x + y * y) + z * z)[..., None]
     a = -ball.drag_per_speed2 * speed * v
     a[..., 2] -= ball.gravity
     if ball.lift_coefficient > 0:
@@ -178,18 +181,81 @@ def crossing_of_plane_x(
     k1 = np.maximum(first, 1)
     k0 = k1 - 1
     b = np.arange(x.shape[1])
-    p0, p1 = p_world[k0, b], p_world[k1, b]
-    v0, v1 = v_world[k0, b], v_world[k1, b]
-    h = t_s[1] - t_s[0]
+    before = (p_world[k0, b], v_world[k0, b], x[k0, b])
+    after = (p_world[k1, b], v_world[k1, b], x[k1, b])
+    return _refined_crossing(t_s[k0], t_s[1] - t_s[0], before, after, x_plane, crossed)
+
+
+def first_crossing_x(
+    p0_world: np.ndarray,
+    v0_world: np.ndarray,
+    duration_s: float,
+    x_plane: np.ndarray,
+    dt_s: float = 1e-3,
+    substeps: int = 4,
+    ball: BallParams = DEFAULT_BALL,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``crossing_of_plane_x(*integrate_flight(p0, v0, duration_s, dt_s, substeps, ball),
+    x_plane)``, the same numbers, without keeping the flights: integrated sample by sample
+    (the same operations), each flight's samples about its first crossing kept, and
+    stopped once every flight has crossed (memory O(b) instead of O(k b)).
+
+    Args:
+        p0_world, v0_world: initial positions [m] and velocities [m/s], shape (b, 3).
+        x_plane: shape (b,) [m]. The others as :func:`integrate_flight`.
+    """
+    p = np.array(p0_world, dtype=float)
+    v = np.array(v0_world, dtype=float)
+    n, h = round(duration_s / dt_s), dt_s / substeps
+    if p.ndim != 2 or n < 1:
+        t, ps, vs = integrate_flight(p, v, duration_s, dt_s, substeps, ball)
+        return crossing_of_plane_x(t, ps, vs, x_plane)
+    x = p[:, 0] - x_plane
+    first = np.zeros(len(p), dtype=int)  # np.argmax's answer: 0 where never below
+    found = x <= 0  # below at the start: first stays 0, not a crossing
+    before, after = (p, v, x), None
+    for k in range(1, n + 1):
+        previous = (p, v, x)
+        for _ in range(substeps):
+            a1 = acceleration(v, ball)
+            v2 = v + 0.5 * h * a1
+            a2 = acceleration(v2, ball)
+            v3 = v + 0.5 * h * a2
+            a3 = acceleration(v3, ball)
+            v4 = v + h * a3
+            a4 = acceleration(v4, ball)
+            p = p + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+            v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        x = p[:, 0] - x_plane
+        if after is None:
+            after = tuple(a.copy() for a in (p, v, x))  # samples 0 and 1: first = 0
+            before = tuple(a.copy() for a in before)
+        new = (x <= 0) & ~found
+        if new.any():
+            first[new], found = k, found | new
+            for kept, was in zip(before, previous, strict=True):
+                kept[new] = was[new]
+            for kept, now in zip(after, (p, v, x), strict=True):
+                kept[new] = now[new]
+        if found.all():
+            break
+    t_k0 = (np.maximum(first, 1) - 1) * dt_s  # (np.arange(n + 1) * dt_s)[k0]
+    return _refined_crossing(t_k0, dt_s, before, after, x_plane, found & (first > 0))
+
+
+def _refined_crossing(t_k0, h, before, after, x_plane, crossed):
+    """:func:`crossing_of_plane_x` from each flight's samples (p, v, x − x_plane) before
+    and after its first crossing, ``t_k0`` the earlier's time [s], ``h`` the period [s]."""
+    (p0, v0, x0), (p1, v1, x1) = before, after
     # Refine the fraction u with a few Newton steps on the cubic's x-coordinate.
-    u = x[k0, b] / (x[k0, b] - x[k1, b])
+    u = x0 / (x0 - x1)
     for _ in range(8):
         xu = _hermite(p0[:, 0], v0[:, 0], p1[:, 0], v1[:, 0], h, u) - x_plane
         du = 1e-7
         dx = (_hermite(p0[:, 0], v0[:, 0], p1[:, 0], v1[:, 0], h, u + du) - x_plane - xu) / du
         u = np.clip(u - xu / dx, 0.0, 1.0)
     points = _hermite(p0, v0, p1, v1, h, u[:, None])
-    times = np.where(crossed, t_s[k0] + u * h, np.nan)
+    times = np.where(crossed, t_k0 + u * h, np.nan)
     points[~crossed] = np.nan
     return times, points
 

@@ -6,7 +6,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from catchmap.ball.flight import crossing_of_plane_x, fly_many, integrate_flight
+from catchmap.ball.flight import (
+    crossing_of_plane_x,
+    first_crossing_x,
+    fly_many,
+    integrate_flight,
+)
 from catchmap.ball.params import DEFAULT_BALL, BallParams, varied
 from catchmap.ball.throw import Deflection, Gust, Throw
 from catchmap.errors import InvalidParameter, UnreachableThrow
@@ -170,9 +175,10 @@ def aim_velocity(
         )
         b = angles.shape[:-1]
         start = np.broadcast_to(p0, (*b, 3))
-        t, ps, vs = integrate_flight(start.reshape(-1, 3), vel.reshape(-1, 3), duration, ball=ball)
         x_plane = np.broadcast_to(pa[:, 0], b).reshape(-1)
-        _, points = crossing_of_plane_x(t, ps, vs, x_plane)
+        _, points = first_crossing_x(
+            start.reshape(-1, 3), vel.reshape(-1, 3), duration, x_plane, ball=ball
+        )
         target = np.broadcast_to(pa[:, 1:], (*b, 2)).reshape(-1, 2)
         return (points[:, 1:] - target).reshape(*b, 2)
 
