@@ -160,6 +160,7 @@ class StereoVision:
         self._mid_exposure = 0.5 * config.exposure_s if smeared else 0.0
         self._next_exposure = 0.0
         self._renderer = None
+        # With it, the detectors' states live in C: ``detectors`` serve the Python path.
         self._compiled = CompiledExposure.make(self) if compiled else None
         if mode == "rendered":
             from catchmap.sim.render import _renderer
