@@ -75,3 +75,25 @@ def compiled_source(
     with ``libs``); None without a compiler or if it does not compile."""
     key = hashlib.sha256((text + " ".join(flags + libs)).encode()).hexdigest()[:20]
     return cached_library(f"{name}_{key}", lambda path: path.write_text(text), flags, libs)
+
+
+def load_compiled(
+    name: str,
+    text: str,
+    signatures: dict,
+    flags: tuple[str, ...] = ("-O2",),
+    libs: tuple[str, ...] = (),
+):
+    """The C source ``text`` compiled (see :func:`compiled_source`) and loaded by ctypes,
+    each function of ``signatures`` (name: (restype, argtypes)) declared; None without a
+    compiler or if it does not compile."""
+    import ctypes
+
+    path = compiled_source(name, text, flags, libs)
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    for function_name, (restype, argtypes) in signatures.items():
+        function = getattr(lib, function_name)
+        function.restype, function.argtypes = restype, argtypes
+    return lib

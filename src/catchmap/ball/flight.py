@@ -79,18 +79,25 @@ def integrate_flight(
     vs = np.empty((n + 1, *v.shape))
     ps[0], vs[0] = p, v
     for k in range(1, n + 1):
-        for _ in range(substeps):
-            a1 = acceleration(v, ball, extra_accel)
-            v2 = v + 0.5 * h * a1
-            a2 = acceleration(v2, ball, extra_accel)
-            v3 = v + 0.5 * h * a2
-            a3 = acceleration(v3, ball, extra_accel)
-            v4 = v + h * a3
-            a4 = acceleration(v4, ball, extra_accel)
-            p = p + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        p, v = _rk4_steps(p, v, h, substeps, lambda u: acceleration(u, ball, extra_accel))
         ps[k], vs[k] = p, v
     return np.arange(n + 1) * dt_s, ps, vs
+
+
+def _rk4_steps(p, v, h: float, steps: int, accel):
+    """``steps`` classical RK4 steps of length h [s] of positions and velocities (arrays,
+    batched) under ``accel(v)``: the new (p, v)."""
+    for _ in range(steps):
+        a1 = accel(v)
+        v2 = v + 0.5 * h * a1
+        a2 = accel(v2)
+        v3 = v + 0.5 * h * a2
+        a3 = accel(v3)
+        v4 = v + h * a3
+        a4 = accel(v4)
+        p = p + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+        v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return p, v
 
 
 @functools.lru_cache(maxsize=32)
@@ -216,16 +223,7 @@ def first_crossing_x(
     before, after = (p, v, x), None
     for k in range(1, n + 1):
         previous = (p, v, x)
-        for _ in range(substeps):
-            a1 = acceleration(v, ball)
-            v2 = v + 0.5 * h * a1
-            a2 = acceleration(v2, ball)
-            v3 = v + 0.5 * h * a2
-            a3 = acceleration(v3, ball)
-            v4 = v + h * a3
-            a4 = acceleration(v4, ball)
-            p = p + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        p, v = _rk4_steps(p, v, h, substeps, lambda u: acceleration(u, ball))
         x = p[:, 0] - x_plane
         if after is None:
             after = tuple(a.copy() for a in (p, v, x))  # samples 0 and 1: first = 0
@@ -329,16 +327,7 @@ def fly_many(throws: list[Throw], duration_s: float, dt_s: float = 1e-3):
         ps[k], vs[k], accs[k] = p, v, accel(v, extra)
         if k == n:
             break
-        for _ in range(4):
-            a1 = accel(v, extra)
-            v2 = v + 0.5 * h * a1
-            a2 = accel(v2, extra)
-            v3 = v + 0.5 * h * a2
-            a3 = accel(v3, extra)
-            v4 = v + h * a3
-            a4 = accel(v4, extra)
-            p = p + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        p, v = _rk4_steps(p, v, h, 4, lambda u, extra=extra: accel(u, extra))
     return np.arange(n + 1) * dt_s, ps, vs, accs
 
 
@@ -375,19 +364,14 @@ def _native():
     import os
     from importlib import resources
 
-    from catchmap.native import compiled_source
+    from catchmap.native import load_compiled
 
     if os.environ.get("CATCHMAP_NATIVE_FLIGHT", "1") == "0":
         return None
     text = resources.files("catchmap.ball").joinpath("flight.c").read_text()
-    path = compiled_source("catchmap_flight", text, ("-O2", "-ffp-contract=off"))
-    if path is None:
-        return None
-    lib = ctypes.CDLL(str(path))
-    P = ctypes.c_void_p
-    lib.cm_fly_one.restype = None
-    lib.cm_fly_one.argtypes = [P, ctypes.c_int, ctypes.c_double, ctypes.c_int, P, P]
-    return lib
+    pointer, integer, real = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+    signatures = {"cm_fly_one": (None, [pointer, integer, real, integer, pointer, pointer])}
+    return load_compiled("catchmap_flight", text, signatures, ("-O2", "-ffp-contract=off"))
 
 
 def _fly_one_python(throw: Throw, n: int, dt_s: float):

@@ -14,7 +14,7 @@ import functools
 import os
 from importlib import resources
 
-from catchmap.native import compiled_source
+from catchmap.native import load_compiled
 
 # -ffp-contract=off: no fused multiply-adds, so the C rounds as the reference does.
 FLAGS = ("-O2", "-ffp-contract=off")
@@ -97,14 +97,8 @@ def _stereo_library() -> ctypes.CDLL | None:
     text = "".join(folder.joinpath(f).read_text() for f in ("vision.c", "exposure.c"))
     flags = (*FLAGS, f"-I{mujoco_dir}/include", f"-DCATCHMAP_NUMPY={numpy_version}")
     libs = (f"-L{numpy_dir}", "-lnpyrandom", f"{mujoco_dir}/{mujoco_lib}")
-    path = compiled_source("catchmap_stereo", text, flags, (*libs, f"-Wl,-rpath,{mujoco_dir}"))
-    if path is None:
-        return None
-    lib = ctypes.CDLL(str(path))
-    for name, (restype, argtypes) in _STEREO_SIGNATURES.items():
-        function = getattr(lib, name)
-        function.restype, function.argtypes = restype, argtypes
-    return lib
+    libs = (*libs, f"-Wl,-rpath,{mujoco_dir}")
+    return load_compiled("catchmap_stereo", text, _STEREO_SIGNATURES, flags, libs)
 
 
 def _linked_paths():
@@ -132,11 +126,4 @@ def library() -> ctypes.CDLL | None:
     if os.environ.get("CATCHMAP_NATIVE_VISION", "1") == "0":
         return None
     text = resources.files("catchmap.perception").joinpath("vision.c").read_text()
-    path = compiled_source("catchmap_vision", text, FLAGS)
-    if path is None:
-        return None
-    lib = ctypes.CDLL(str(path))
-    for name, (restype, argtypes) in _SIGNATURES.items():
-        function = getattr(lib, name)
-        function.restype, function.argtypes = restype, argtypes
-    return lib
+    return load_compiled("catchmap_vision", text, _SIGNATURES, FLAGS)
