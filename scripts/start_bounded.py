@@ -33,7 +33,7 @@ Measured (2026-12-15, commit ffe01c6, ideal vision, seed 777, ρ = 1e7, margin 0
   and at the catch at once); flight06 (7 ms left) 203× either way.
 - Where the bound acts, the nominal peak falls (late: 5.7× → 2.2×, 8.5× → 3.8×, ...), and
   along the true flight the mapping asks what the nominal flight said (the same to 0.01×
-  until the ball meets the hand, checked on four throws). What it costs is α: max |α| 490–
+  until the ball meets the hand, checked on three throws). What it costs is α: max |α| 490–
   2,500 against the Euclidean correction's 82–330 (α*'s own 89), the hand's path between
   the start and the catch bent far from the learned one, and the catches it makes are
   fewer. The Euclidean correction's demand peaks at the start and again at the catch; the
