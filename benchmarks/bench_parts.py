@@ -1,13 +1,17 @@
 """Where a closed-loop step's time goes, by the controller's phase and the loop's part.
 
 Runs throws as :func:`catchmap.evaluation.episode.simulate` does, timing each part of each
-step (the sensor, the controller, the simulation's step with its ``mj_step``, the
-monitor) and filing it under the controller's phase at the step's start. Prints, per
-phase, its share of the steps and each part's mean time per step as a multiple of a raw
-``mj_step`` of the same scene measured in the same run (the machine is shared: read the
-ratios, not the microseconds). The timers add about a microsecond per part.
+step (the sensor, the controller, the simulation's step, the monitor) and filing it under
+the controller's phase at the step's start. Prints, per phase, its share of the steps and
+each part's mean time per step as a multiple of a raw ``mj_step`` of the same scene
+measured in the same run (the machine is shared: read the ratios, not the microseconds).
+The timers add about a microsecond per part.
 
-Run: python benchmarks/bench_parts.py [--n N] [--vision ideal|stereo]
+The simulation's step is compiled where it can be (:mod:`catchmap.sim.native`), its
+``mj_step`` called from C: ``--python-sim`` runs the Python step instead, so that its
+``mj_step`` is timed apart (the simulation column is then the Python around it).
+
+Run: python benchmarks/bench_parts.py [--n N] [--vision ideal|stereo] [--python-sim]
 """
 
 import argparse
@@ -23,7 +27,7 @@ from catchmap.control.types import JointState
 from catchmap.evaluation.episode import build_rig
 from catchmap.evaluation.monitor import Monitor
 
-PARTS = ("sensor", "controller", "sim (Python)", "mj_step", "monitor")
+PARTS = ("sensor", "controller", "simulation", "mj_step", "monitor")
 
 
 def raw_step_s(sim, throw, steps: int = 1000) -> float:
@@ -84,9 +88,13 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--n", type=int, default=6, help="throws")
     parser.add_argument("--vision", default="ideal", choices=("ideal", "stereo"))
+    parser.add_argument("--python-sim", action="store_true", help="the Python simulation step")
     args = parser.parse_args()
     throws = generate_throws(args.n, seed=0)
     rig = build_rig(vision=args.vision)
+    if args.python_sim:
+        rig.sim._native = None
+    step = "compiled (its mj_step inside)" if rig.sim._native is not None else "Python"
     timed_throw(rig, throws[0], defaultdict(lambda: defaultdict(float)), defaultdict(int))
     spent, steps = defaultdict(lambda: defaultdict(float)), defaultdict(int)
     raw = []
@@ -95,7 +103,8 @@ def main() -> None:
         timed_throw(rig, throw, spent, steps)
     reference = float(np.median(raw))
     total = sum(steps.values())
-    print(f"{args.vision} vision, {args.n} throws, {total} steps; raw mj_step = 1")
+    print(f"{args.vision} vision, {args.n} throws, {total} steps; simulation step: {step}")
+    print("each part's time per step, raw mj_step = 1")
     print(f"{'phase':>8} {'steps':>6}  " + "  ".join(f"{p:>12}" for p in PARTS))
     for phase in sorted(steps, key=lambda p: -steps[p]):
         per_step = [spent[phase][part] / steps[phase] / reference for part in PARTS]

@@ -97,3 +97,17 @@ def load_compiled(
         function = getattr(lib, function_name)
         function.restype, function.argtypes = restype, argtypes
     return lib
+
+
+def mujoco_link() -> tuple[tuple[str, ...], tuple[str, ...]] | None:
+    """The compiler flags (MuJoCo's headers) and linker arguments (its library, found at
+    run time too) that C calling MuJoCo's API needs, from the ``mujoco`` wheel; None where
+    the wheel lacks its headers or library."""
+    import mujoco
+
+    folder = os.path.dirname(mujoco.__file__)
+    name = f"libmujoco.so.{mujoco.__version__}"
+    header = os.path.join(folder, "include", "mujoco", "mujoco.h")
+    if not (os.path.exists(header) and os.path.exists(os.path.join(folder, name))):
+        return None
+    return (f"-I{folder}/include",), (f"{folder}/{name}", f"-Wl,-rpath,{folder}")

@@ -14,7 +14,7 @@ import functools
 import os
 from importlib import resources
 
-from catchmap.native import load_compiled
+from catchmap.native import load_compiled, mujoco_link
 
 # -ffp-contract=off: no fused multiply-adds, so the C rounds as the reference does.
 FLAGS = ("-O2", "-ffp-contract=off")
@@ -89,35 +89,25 @@ def stereo_library() -> ctypes.CDLL | None:
 
 @functools.cache
 def _stereo_library() -> ctypes.CDLL | None:
-    paths = _linked_paths()
-    if paths is None:
+    link, numpy_paths = mujoco_link(), _npyrandom()
+    if link is None or numpy_paths is None:
         return None
-    (mujoco_dir, mujoco_lib), (numpy_dir, numpy_version) = paths
+    (mujoco_flags, mujoco_libs), (numpy_dir, numpy_version) = link, numpy_paths
     folder = resources.files("catchmap.perception")
     text = "".join(folder.joinpath(f).read_text() for f in ("vision.c", "exposure.c"))
-    flags = (*FLAGS, f"-I{mujoco_dir}/include", f"-DCATCHMAP_NUMPY={numpy_version}")
-    libs = (f"-L{numpy_dir}", "-lnpyrandom", f"{mujoco_dir}/{mujoco_lib}")
-    libs = (*libs, f"-Wl,-rpath,{mujoco_dir}")
+    flags = (*FLAGS, *mujoco_flags, f"-DCATCHMAP_NUMPY={numpy_version}")
+    libs = (f"-L{numpy_dir}", "-lnpyrandom", *mujoco_libs)
     return load_compiled("catchmap_stereo", text, _STEREO_SIGNATURES, flags, libs)
 
 
-def _linked_paths():
-    """((MuJoCo's folder, its library's file name), (NumPy's libnpyrandom folder, NumPy's
-    version)), or None where the wheels lack the headers or libraries."""
-    import mujoco
+def _npyrandom():
+    """(NumPy's libnpyrandom folder, NumPy's version), or None where the wheel lacks it."""
     import numpy
 
-    mujoco_dir = os.path.dirname(mujoco.__file__)
-    mujoco_lib = f"libmujoco.so.{mujoco.__version__}"
     numpy_dir = os.path.join(os.path.dirname(numpy.__file__), "random", "lib")
-    needed = (
-        os.path.join(mujoco_dir, "include", "mujoco", "mujoco.h"),
-        os.path.join(mujoco_dir, mujoco_lib),
-        os.path.join(numpy_dir, "libnpyrandom.a"),
-    )
-    if not all(os.path.exists(path) for path in needed):
+    if not os.path.exists(os.path.join(numpy_dir, "libnpyrandom.a")):
         return None
-    return (mujoco_dir, mujoco_lib), (numpy_dir, numpy.__version__)
+    return numpy_dir, numpy.__version__
 
 
 @functools.cache

@@ -69,6 +69,7 @@ class Simulation:
         self._replay = None
         self.first_contact_s = None
         self.replay_error_m = None
+        self._native = _native_step(self)
 
     def reset(self, q_arm: np.ndarray = Q_READY, throw: Throw | None = None) -> None:
         """Arm at rest at q_arm [rad], hand open, ball where the throw starts (a generated
@@ -81,6 +82,9 @@ class Simulation:
         self._throw, self._replay, self._turned = throw, None, False
         self.first_contact_s, self.replay_error_m = None, None
         self.step_contacts = []
+        if self._native is not None:
+            gust = throw.gust if throw is not None else None
+            self._native.throw(self.ball, self._drag_force, self._magnus_force, gust)
         if throw is not None:
             if throw.generated:
                 p0, v0, t0 = throw.p_world[0], throw.v_release, float(throw.t_s[0])
@@ -115,7 +119,20 @@ class Simulation:
 
     def step(self, tau_arm: np.ndarray, q_fingers: np.ndarray | None = None) -> None:
         """Advance one time step with arm torques [N m] (clipped by the actuators' ranges and
-        cut where a joint is at its speed limit) and finger targets [rad]."""
+        cut where a joint is at its speed limit) and finger targets [rad].
+
+        Compiled where it can be (:mod:`catchmap.sim.native`: the same operations, bit for
+        bit) unless a recorded flight is replayed; this method's Python is the reference."""
+        if self._native is not None and self._replay is None:
+            t = float(self.data.time)
+            self._turn_if_due(t)
+            self.step_contacts = self._native.step(tau_arm, q_fingers)
+            if self.in_flight and self.step_contacts:
+                self.first_contact_s = t
+            return
+        self._python_step(tau_arm, q_fingers)
+
+    def _python_step(self, tau_arm: np.ndarray, q_fingers: np.ndarray | None) -> None:
         qd = self.data.qvel[self._arm_dof].tolist()
         tau = np.asarray(tau_arm, dtype=float).reshape(len(qd)).tolist()
         ctrl = []
@@ -156,10 +173,7 @@ class Simulation:
         """Drag and Magnus force on the free ball [N], its gust while in flight; a generated
         throw's deflection turns its velocity at its time."""
         throw, dof = self._throw, self.index.ball_dof
-        if throw is not None and throw.deflection is not None and not self._turned:
-            if self.in_flight and t >= throw.deflection.t_s - 1e-9:
-                self.data.qvel[dof : dof + 3] = throw.deflection.apply(self.ball_velocity())
-                self._turned = True
+        self._turn_if_due(t)
         v = self.ball_velocity()
         ball = self.ball
         # |v| as np.linalg.norm computes it (sqrt of the dot product), without its dispatch;
@@ -171,6 +185,15 @@ class Simulation:
         if throw is not None and throw.gust is not None and throw.gust.active(t):
             force += ball.mass * np.asarray(throw.gust.accel)
         return force
+
+    def _turn_if_due(self, t: float) -> None:
+        """A generated throw's deflection turns the flying ball's velocity at its time."""
+        throw = self._throw
+        if throw is not None and throw.deflection is not None and not self._turned:
+            if self.in_flight and t >= throw.deflection.t_s - 1e-9:
+                dof = self.index.ball_dof
+                self.data.qvel[dof : dof + 3] = throw.deflection.apply(self.ball_velocity())
+                self._turned = True
 
     def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Arm joint angles [rad] and velocities [rad/s], shape (4,) each."""
@@ -212,6 +235,19 @@ class Simulation:
             for name, value in mujoco.mjtWarning.__members__.items()
             if name != "mjNWARNING" and self.data.warning[int(value)].number > 0
         }
+
+
+def _native_step(sim: Simulation):
+    """The compiled step for ``sim``, or None where it cannot be built."""
+    from catchmap.sim import native
+
+    lib = native.library()
+    ddot = native.numpy_ddot() if lib is not None else None
+    if ddot is None:
+        return None
+    step = native.NativeStep(sim, lib, ddot)
+    step.throw(sim.ball, sim._drag_force, sim._magnus_force, None)
+    return step
 
 
 def _span(index: np.ndarray):
