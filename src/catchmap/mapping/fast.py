@@ -54,10 +54,13 @@ class FastMapping:
         self.mapping = mapping
         spec = mapping.spec
         self.q, self.qd, self.qdd, self.tau = (np.zeros(spec.m) for _ in range(4))
-        self.q_map, self.qd_map = np.zeros(3), np.zeros(3)
-        self._residual = np.zeros(1)
+        # q_c of a cycle is the next one's warm start: one array, the function's input and
+        # its output (the generated code reads all of the warm start before it writes q_c,
+        # which depends on all of it).
+        self.q_map = self._q_warm = np.zeros(3)
+        self.qd_map, self._residual = np.zeros(3), np.zeros(1)
         self._r, self._rd, self._rdd = np.zeros(3), np.zeros(3), np.zeros(3)
-        self._alpha, self._q_warm = np.zeros(spec.n_basis * spec.m), np.zeros(3)
+        self._alpha = np.zeros(spec.n_basis * spec.m)
         self._cycle = _Compiled(
             build_function(mapping),
             [self._r, self._rd, self._rdd, self._alpha, self._q_warm],
@@ -80,7 +83,6 @@ class FastMapping:
         """One evaluation at the ball's position [m], velocity [m/s], acceleration [m/s²]."""
         self._r[:], self._rd[:], self._rdd[:] = r, rd, rdd
         self._cycle.trigger()
-        self._q_warm[:] = self.q_map
 
 
 class FastTrace:
