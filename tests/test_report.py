@@ -170,3 +170,37 @@ def test_misses_are_replayed_first_and_a_third_are_catches():
     assert [r["name"] for _, r in chosen_throws(results, 2)] == ["t3", "t4"]
     caught_only = Results("eval", [Group("d", "d", None, {}, records[:3])], {}, "x")
     assert [r["name"] for _, r in chosen_throws(caught_only, 2)] == ["t0", "t1"]
+
+
+def test_the_catch_points_lie_on_the_surface_of_the_runs_mapping(tmp_path):
+    """The catching surface is the mapping's (its q_α), not the one the families were aimed
+    at: with a mapping file whose elbow catches at another angle the points move to that
+    sphere about the shoulder."""
+    import numpy as np
+
+    from catchmap.arm.robot import Robot
+    from catchmap.ball.scenarios import catch_surface_point, generate_throws
+    from catchmap.mapping.learned import default_mapping_path
+    from catchmap.outputs.report import catch_points, results_of
+
+    doc = json.loads(default_mapping_path("highspeed").read_text(encoding="utf-8"))
+    doc["spec"]["q_alpha"] = 1.3
+    path = tmp_path / "mapping.json"
+    path.write_text(json.dumps(doc), encoding="utf-8")
+    throws = generate_throws(3, seed=2)
+    records = [{"name": t.name, "success": True, "reason": ""} for t in throws]
+    robot = Robot()
+    shoulder = robot.shoulder_position()
+    radii = {}
+    for mapping, q_alpha in ((None, np.pi / 2), (str(path), 1.3)):
+        campaign = {"throws": records, "success_rate": 1.0, "n": 3}
+        campaign |= {"scenario": "paper", "seed": 2, "mapping": mapping}
+        results = results_of(campaign, "campaign.json")
+        points = catch_points(results, results.groups[0])
+        assert len(points) == 3
+        surface = catch_surface_point(robot, np.zeros(1), np.zeros(1), q_alpha)[0]
+        radius = float(np.linalg.norm(surface - shoulder))
+        for point, _ in points:  # the first sample inside, within a sample's travel
+            assert radius - 0.02 < np.linalg.norm(point - shoulder) <= radius
+        radii[q_alpha] = radius
+    assert abs(radii[1.3] - radii[np.pi / 2]) > 0.02

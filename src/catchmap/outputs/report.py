@@ -217,14 +217,18 @@ def catch_points(results: Results, group: Group) -> list[tuple[np.ndarray, dict]
     the shoulder the hand meets the ball on), with its record; throws that never reach it
     or are not known are left out."""
     from catchmap.arm.robot import Robot
-    from catchmap.ball.scenarios import SCENARIOS, catch_surface_point
+    from catchmap.ball.scenarios import catch_surface_point
+    from catchmap.mapping.learned import load_default_mapping, load_mapping
 
     throws = throws_of(results, group)
     if not throws:
         return []
     robot = Robot(results.meta.get("profile") or "highspeed")
     shoulder = robot.shoulder_position()
-    q_alpha = SCENARIOS["paper"].q_alpha
+    # The surface is the mapping's: its elbow at q_α (the run's mapping file, else the
+    # shipped one), not the angle the families were aimed with.
+    path = results.meta.get("mapping")
+    q_alpha = (load_mapping(path, robot) if path else load_default_mapping(robot)).spec.q_alpha
     radius = float(
         np.linalg.norm(catch_surface_point(robot, np.zeros(1), np.zeros(1), q_alpha)[0] - shoulder)
     )
