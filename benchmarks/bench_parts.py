@@ -7,9 +7,9 @@ each part's mean time per step as a multiple of a raw ``mj_step`` of the same sc
 measured in the same run (the machine is shared: read the ratios, not the microseconds).
 The timers add about a microsecond per part.
 
-The simulation's step is compiled where it can be (:mod:`catchmap.sim.native`), its
-``mj_step`` called from C: ``--python-sim`` runs the Python step instead, so that its
-``mj_step`` is timed apart (the simulation column is then the Python around it).
+The simulation's step is compiled where it can be (:mod:`catchmap.sim.native`: its work
+before and after ``mj_step`` in C); ``--python-sim`` runs the Python step instead. Either
+way ``mj_step`` is timed apart, and the simulation column is the rest of the step.
 
 Run: python benchmarks/bench_parts.py [--n N] [--vision ideal|stereo] [--python-sim]
 """
@@ -27,7 +27,7 @@ from catchmap.control.types import JointState
 from catchmap.evaluation.episode import build_rig
 from catchmap.evaluation.monitor import Monitor
 
-PARTS = ("sensor", "controller", "simulation", "mj_step", "monitor")
+PARTS = ("sensor", "controller", "simulation", "mj_step", "monitor")  # simulation: but mj_step
 
 
 def raw_step_s(sim, throw, steps: int = 1000) -> float:
@@ -94,7 +94,7 @@ def main() -> None:
     rig = build_rig(vision=args.vision)
     if args.python_sim:
         rig.sim._native = None
-    step = "compiled (its mj_step inside)" if rig.sim._native is not None else "Python"
+    step = "compiled" if rig.sim._native is not None else "Python"
     timed_throw(rig, throws[0], defaultdict(lambda: defaultdict(float)), defaultdict(int))
     spent, steps = defaultdict(lambda: defaultdict(float)), defaultdict(int)
     raw = []

@@ -40,13 +40,15 @@ def test_closed_loop_throws_are_the_python_steps_bit_for_bit(family):
         assert compiled.sim.first_contact_s == python.sim.first_contact_s
 
 
-def test_each_step_leaves_the_same_data_and_contacts_whatever_the_torque(tmp_path, monkeypatch):
+@pytest.mark.parametrize("family", ["spin", "gust"])
+def test_each_step_leaves_the_same_data_whatever_the_torque(family, tmp_path, monkeypatch):
     """Torques beyond the envelope, NaN, and finger targets given or not: qpos, qvel, ctrl,
-    the applied force and the contacts the same after every step."""
+    the applied force and the contacts the same after every step (spin: Magnus; gust: its
+    force while it blows)."""
     monkeypatch.chdir(tmp_path)  # MuJoCo writes its warnings about the NaN to MUJOCO_LOG.TXT
     sims = Simulation(), Simulation()
     sims[1]._native = None
-    throw = generate_throws(1, seed=5, scenario="spin")[0]
+    throw = generate_throws(1, seed=5, scenario=family)[0]
     for sim in sims:
         sim.reset(throw=throw)
     rng = np.random.default_rng(2)
@@ -61,6 +63,49 @@ def test_each_step_leaves_the_same_data_and_contacts_whatever_the_torque(tmp_pat
         for field in ("qpos", "qvel", "ctrl", "xfrc_applied", "time"):
             assert np.array_equal(getattr(a, field), getattr(b, field), equal_nan=True), field
         assert sims[0].step_contacts == sims[1].step_contacts
+
+
+def _contacts_per_step(rig, throw) -> list:
+    """The ball's contacts after every step of a closed-loop throw."""
+    seen, step = [], rig.sim.step
+
+    def recorded(*args):
+        step(*args)
+        seen.append(list(rig.sim.step_contacts))
+
+    rig.sim.step = recorded
+    run_throw(throw, rig)
+    return seen
+
+
+@pytest.mark.parametrize("buffer", [None, 0])
+def test_the_contacts_are_the_python_scans_step_by_step(buffer):
+    """Caught throws (the ball in the hand for hundreds of steps): the same geoms in the same
+    order after every step; also where they overflow the compiled buffer (then scanned in
+    Python)."""
+    compiled, python = _rigs()
+    if buffer is not None:
+        compiled.sim._native.contacts = np.zeros(buffer, dtype=np.int32)
+    for throw in generate_throws(2, seed=17, scenario="lob"):
+        mine, theirs = _contacts_per_step(compiled, throw), _contacts_per_step(python, throw)
+        assert mine == theirs
+        assert sum(map(bool, mine)) > 100
+
+
+def test_a_fatal_error_of_mj_step_is_raised_not_fatal(monkeypatch):
+    """mj_step runs through MuJoCo's bindings, which raise its fatal errors (a campaign
+    records them as the throw's error); from C, MuJoCo would end the process."""
+    import mujoco
+
+    sim = Simulation()
+    sim.reset(throw=generate_throws(1, seed=5)[0])
+
+    def failing(model, data):
+        raise mujoco.FatalError("mj_stackAlloc: insufficient memory")
+
+    monkeypatch.setattr(mujoco, "mj_step", failing)
+    with pytest.raises(mujoco.FatalError):
+        sim.step(np.zeros(4))
 
 
 def test_a_replayed_flight_steps_in_python():

@@ -1,5 +1,6 @@
-"""A simulation step in one compiled call (``step.c``): the arm's torque envelope, the
-fingers, the free ball's forces, ``mj_step`` and the ball's contacts.
+"""A simulation step compiled (``step.c``): the arm's torque envelope, the fingers and the
+free ball's forces in one call before ``mj_step``, the ball's contacts in one after it
+(``mj_step`` itself through MuJoCo's bindings, which raise its fatal errors).
 
 :class:`NativeStep` is built by :class:`catchmap.sim.simulation.Simulation` where it can
 be: a C compiler, MuJoCo's headers and library in its wheel, and NumPy's own OpenBLAS
@@ -16,14 +17,19 @@ import glob
 import os
 from importlib import resources
 
+import mujoco
 import numpy as np
 
 from catchmap.native import load_compiled, mujoco_link
 
 # -ffp-contract=off: no fused multiply-adds, so the C rounds as the Python step does.
 FLAGS = ("-O2", "-ffp-contract=off")
-_P = ctypes.c_void_p
-_SIGNATURES = {"cm_sim_step": (ctypes.c_int, [_P, _P, _P, _P, _P, ctypes.c_int])}
+_P, _I = ctypes.c_void_p, ctypes.c_int
+_SIGNATURES = {
+    "cm_sim_before": (None, [_P, _P, _P]),
+    "cm_sim_contacts": (_I, [_P, _P, _P, _I]),
+    "cm_sim_settings_size": (_I, []),
+}
 
 # The settings' layout (step.c's enum).
 ARM_ACT, ARM_DOF, GAIN, QD_MAX, TAU_MAX, FINGER_ACT = 0, 4, 8, 12, 16, 20
@@ -34,13 +40,15 @@ MAX_CONTACTS = 32
 
 @functools.cache
 def library() -> ctypes.CDLL | None:
-    """``step.c`` compiled and linked with MuJoCo, or None (no compiler, no headers, or
+    """``step.c`` compiled (against MuJoCo's headers: it reads and writes mjData), or None
+    (no compiler, no headers, its settings' layout not this module's, or
     ``CATCHMAP_NATIVE_SIM=0``)."""
     link = mujoco_link()
     if os.environ.get("CATCHMAP_NATIVE_SIM", "1") == "0" or link is None:
         return None
     text = resources.files("catchmap.sim").joinpath("step.c").read_text()
-    return load_compiled("catchmap_sim_step", text, _SIGNATURES, (*FLAGS, *link[0]), link[1])
+    lib = load_compiled("catchmap_sim_step", text, _SIGNATURES, (*FLAGS, *link[0]))
+    return lib if lib is not None and lib.cm_sim_settings_size() == SIZE else None
 
 
 @functools.cache
@@ -67,11 +75,11 @@ def _reproduces_dot(function) -> bool:
 
 
 class NativeStep:
-    """The compiled step bound to one simulation's model and data.
+    """The compiled step's work bound to one simulation's data.
 
     Args:
         sim: the :class:`catchmap.sim.simulation.Simulation` (its scene's indices and the
-            arm's envelope).
+            arm's envelope; only its model and data are kept).
         lib, ddot: :func:`library` and :func:`numpy_ddot`.
     """
 
@@ -84,9 +92,10 @@ class NativeStep:
         s[BALL_BODY], s[BALL_DOF], s[BALL_GEOM] = index.ball_body, index.ball_dof, index.ball_geom
         self.settings, self.contacts = s, np.zeros(MAX_CONTACTS, dtype=np.int32)
         self._tau, self._fingers = s[TAU : TAU + 4], s[FINGERS : FINGERS + 6]
-        self._function, self._sim = lib.cm_sim_step, sim
-        self._args = (s.ctypes.data, ddot, sim.model._address, sim.data._address)
-        self._contacts_at = self.contacts.ctypes.data
+        self._model, self._data = sim.model, sim.data
+        self._before, self._after = lib.cm_sim_before, lib.cm_sim_contacts
+        self._before_args = (s.ctypes.data, ddot, sim.data._address)
+        self._after_args = (s.ctypes.data, sim.data._address, self.contacts.ctypes.data)
 
     def throw(self, ball, drag_force: float, magnus_force: float, gust) -> None:
         """This throw's ball forces: −m k, m k_M (see ``Simulation``), and its gust (None:
@@ -97,19 +106,20 @@ class NativeStep:
         s[GUST_FROM] = np.inf if gust is None else gust.t_s - 1e-9
         s[GUST_UNTIL] = -np.inf if gust is None else gust.t_s + gust.duration_s - 1e-9
 
-    def step(self, tau_arm, q_fingers) -> list[int]:
-        """One step; returns the geoms the ball touches after it."""
-        self._tau[:] = tau_arm
+    def step(self, tau_arm, q_fingers) -> list[int] | None:
+        """One step (``mj_step`` raises what it raises); returns the geoms the ball touches
+        after it, or None where they are more than the buffer holds (scan them then)."""
+        self._tau[:] = np.asarray(tau_arm, dtype=float).reshape(4)
         given = q_fingers is not None
         if given:
             self._fingers[:] = q_fingers
         self.settings[FINGERS_GIVEN] = given
-        count = self._function(*self._args, self._contacts_at, MAX_CONTACTS)
+        self._before(*self._before_args)
+        mujoco.mj_step(self._model, self._data)
+        count = self._after(*self._after_args, len(self.contacts))
         if count == 0:
             return []
-        if count > MAX_CONTACTS:
-            return self._sim.ball_contacts()
-        return self.contacts[:count].tolist()
+        return self.contacts[:count].tolist() if count <= len(self.contacts) else None
 
     def __reduce__(self):
         raise TypeError("a NativeStep holds its simulation's C pointers: build a new one")

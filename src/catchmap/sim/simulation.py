@@ -126,7 +126,8 @@ class Simulation:
         if self._native is not None and self._replay is None:
             t = float(self.data.time)
             self._turn_if_due(t)
-            self.step_contacts = self._native.step(tau_arm, q_fingers)
+            contacts = self._native.step(tau_arm, q_fingers)
+            self.step_contacts = self.ball_contacts() if contacts is None else contacts
             if self.in_flight and self.step_contacts:
                 self.first_contact_s = t
             return

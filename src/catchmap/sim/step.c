@@ -1,6 +1,8 @@
-/* One step of the catching scene (simulation.py, Simulation.step) in one call: the arm's
- * torque envelope, the finger targets, the free ball's drag, Magnus and gust forces, mj_step,
- * and the geoms the ball touches after it.
+/* A step of the catching scene (simulation.py, Simulation.step) in two calls around
+ * mj_step: before it the arm's torque envelope, the finger targets, the free ball's drag,
+ * Magnus and gust forces; after it the geoms the ball touches. mj_step itself is called
+ * through MuJoCo's Python bindings, which turn its fatal errors into exceptions (called from
+ * here, MuJoCo's default handler would end the process).
  *
  * The same floating-point operations in the same order as the Python step
  * (-ffp-contract=off): the envelope's clips on doubles (NaN passed on as NumPy's
@@ -8,7 +10,7 @@
  * the very dot product NumPy's v.dot(v) calls (its bundled OpenBLAS's ddot, passed in as a
  * function pointer), so the two paths step the same world bit for bit.
  *
- * The settings (doubles, indices included) are laid out by simulation.py's _NativeStep; a
+ * The settings (doubles, indices included) are laid out by native.py's NativeStep; a
  * replayed flight, and the step at which a generated throw's deflection turns its velocity,
  * stay in Python.
  */
@@ -47,10 +49,9 @@ static double clip(double x, double low, double high)
     return (x <= high || x != x) ? x : high;
 }
 
-/* Steps the scene; writes the geoms the ball touches after the step (at most
- * max_contacts) and returns how many it touches. */
-int cm_sim_step(const double *s, ddot_t ddot, const mjModel *m, mjData *d, int32_t *contacts,
-                int max_contacts)
+/* Before mj_step: the arm's controls within the envelope, the finger targets, the ball's
+ * applied force. */
+void cm_sim_before(const double *s, ddot_t ddot, mjData *d)
 {
     for (int j = 0; j < 4; ++j) {
         const double v = d->qvel[(int)s[S_ARM_DOF + j]];
@@ -80,7 +81,12 @@ int cm_sim_step(const double *s, ddot_t ddot, const mjModel *m, mjData *d, int32
     double *applied = d->xfrc_applied + 6 * (int)s[S_BALL_BODY];
     for (int i = 0; i < 3; ++i)
         applied[i] = force[i];
-    mj_step(m, d);
+}
+
+/* After mj_step: writes the geoms the ball touches (at most max_contacts) and returns how
+ * many it touches (more than max_contacts: the caller scans them itself). */
+int cm_sim_contacts(const double *s, const mjData *d, int32_t *contacts, int max_contacts)
+{
     const int ball = (int)s[S_BALL_GEOM];
     int count = 0;
     for (int i = 0; i < d->ncon; ++i) {
@@ -91,5 +97,11 @@ int cm_sim_step(const double *s, ddot_t ddot, const mjModel *m, mjData *d, int32
             ++count;
         }
     }
-    return count; /* more than max_contacts: the caller scans them itself */
+    return count;
+}
+
+/* The settings' length, for the Python side to check its layout against. */
+int cm_sim_settings_size(void)
+{
+    return S_SIZE;
 }
