@@ -166,7 +166,8 @@ def bounded_start(from_fraction):
         alpha = self._bounded(self.alpha, ball, self._q_warm)
         if alpha is not self.alpha:
             self.alpha = alpha
-            self.fast.start(alpha, self._q_warm)
+            if self.fast is not None:
+                self.fast.start(alpha, self._q_warm)
 
     return _start
 
@@ -192,14 +193,16 @@ def main() -> None:
             ("bounded", bounded_start(args.from_fraction)),
         ):
             direct.CatchController._start = start
-            rig = build_rig(vision=args.vision)
-            records = [run_throw(t, rig) for t in throws]
+            try:
+                rig = build_rig(vision=args.vision)
+                records = [run_throw(t, rig) for t in throws]
+            finally:
+                direct.CatchController._start = euclidean
             misses = collections.Counter(r.reason for r in records if not r.success)
             caught = sum(r.success for r in records)
             print(
                 f"{family:8s} {name:9s} {caught}/{len(records)}; misses {dict(misses)}", flush=True
             )
-        direct.CatchController._start = euclidean
 
 
 if __name__ == "__main__":
