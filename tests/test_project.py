@@ -55,6 +55,30 @@ def test_the_dependencies_are_ranges_and_the_constraints_pin_each_inside_them():
     assert all("-c constraints.txt" in command for command in readme_commands())
 
 
+def test_every_file_the_package_reads_besides_python_is_installed_with_it():
+    """A non-editable install (the quick start's first command) carries only the Python and
+    the declared package data: every other file inside the package (C compiled at first
+    use, the arm's URDF, the shipped mappings, the report's script) must be declared."""
+    import fnmatch
+    import tomllib
+
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    declared = data["package-data"]
+    package_root = ROOT / "src"
+    for path in (package_root / "catchmap").rglob("*"):
+        if path.is_dir() or path.suffix in (".py", ".pyc") or "__pycache__" in path.parts:
+            continue
+        relative = path.relative_to(package_root)
+        package = ".".join(relative.parent.parts)
+        owner = next(
+            (p for p in sorted(declared, key=len, reverse=True) if package.startswith(p)), None
+        )
+        inside = "/".join(relative.parts[len(owner.split(".")) :]) if owner else ""
+        assert owner and any(fnmatch.fnmatch(inside, g) for g in declared[owner]), (
+            f"{relative} is not in [tool.setuptools.package-data]"
+        )
+
+
 def _ruff():
     ruff = shutil.which("ruff") or str(Path(sys.executable).with_name("ruff"))
     if not Path(ruff).exists():
