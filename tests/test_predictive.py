@@ -247,3 +247,20 @@ def test_predictive_step_never_raises_and_commands_stay_finite_and_within_limits
         assert np.all(np.abs(command.tau) <= ROBOT.tau_max + 1e-9)
         assert np.all(command.q_des >= ROBOT.q_min) and np.all(command.q_des <= ROBOT.q_max)
         assert np.all(np.abs(command.qd_des) <= ROBOT.qd_max + 1e-9)
+
+
+def test_the_rivals_keep_a_hand_setting_the_caller_chose():
+    """The rivals have no on-palm catch and no closing lead by default, but a value the
+    caller set (other than the direct controller's default) is theirs, not replaced."""
+    from catchmap.control.direct import ControllerConfig
+
+    robot = Robot()
+    learned = load_default_mapping(robot)
+    for name in ("predictive", "predict-once"):
+        default = make_controller(name, robot, learned).config
+        assert (default.on_palm_m, default.close_lead_s) == (0.0, 0.0)
+        chosen = ControllerConfig(close_lead_s=0.008, on_palm_m=0.02, kp=(2000.0,) * 4)
+        config = make_controller(name, robot, learned, chosen).config
+        assert (config.on_palm_m, config.close_lead_s, config.kp) == (0.02, 0.008, chosen.kp)
+        direct = make_controller("direct", robot, learned, chosen).config
+        assert direct is chosen

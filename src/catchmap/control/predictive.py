@@ -122,16 +122,24 @@ def _entry(p0, v0, p1, v1, h, center, r2):
     return u, _hermite(p0, v0, p1, v1, h, u), dp / h
 
 
+# The direct controller's hand settings that the rivals do without, unless told otherwise.
+RIVAL_HAND = {"on_palm_m": 0.0, "close_lead_s": 0.0}
+
+
 def rival_config(config: ControllerConfig | None = None) -> ControllerConfig:
-    """``config`` (default: the direct controller's) with the rivals' own hand.
+    """``config`` (default: the direct controller's) with the rivals' own hand where it
+    leaves the hand's settings at the direct controller's defaults.
 
     Their catch is where their plan meets the surface: the direct mapping's catch on the
     palm before the surface (``on_palm_m``) cost ``predictive`` 3 of 30 paper throws
     (dropped from the hand after an early follow-through), so they have none. Their hand
     is timed by their plan's crossing, not by the direct mapping's extrapolated s: no
-    closing lead (``close_lead_s``) either.
+    closing lead (``close_lead_s``) either. A value other than the direct controller's
+    default is the caller's choice and is kept.
     """
-    return dataclasses.replace(config or ControllerConfig(), on_palm_m=0.0, close_lead_s=0.0)
+    config, default = config or ControllerConfig(), ControllerConfig()
+    own = {k: v for k, v in RIVAL_HAND.items() if getattr(config, k) == getattr(default, k)}
+    return dataclasses.replace(config, **own)
 
 
 class PredictiveController(CatchController):

@@ -42,8 +42,8 @@ def _direct0(robot, learned, config):
 def _predictive(robot, learned, config, once=False):
     from catchmap.control.predictive import PredictiveController, rival_config
 
-    # The rivals' own hand (rival_config); construct one directly to give it the direct
-    # controller's ``on_palm_m`` or ``close_lead_s``.
+    # The rivals' own hand (rival_config) where ``config`` leaves the hand's settings at the
+    # direct controller's defaults; a value set otherwise is kept.
     return PredictiveController(robot, learned, rival_config(config), once)
 
 
