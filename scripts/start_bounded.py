@@ -52,12 +52,15 @@ import casadi as ca
 import numpy as np
 
 import catchmap.control.direct as direct
+from catchmap.ball.flight import FlightStates
 from catchmap.ball.scenarios import generate_throws
 from catchmap.ball.throw_file import read_throws
+from catchmap.errors import MappingError, UnreachableThrow
 from catchmap.evaluation.episode import build_rig, run_throw
 from catchmap.learning.dynamics import BatchDynamics
+from catchmap.learning.problem import prepare
 from catchmap.mapping.fast import FastTrace
-from catchmap.mapping.spec import basis
+from catchmap.mapping.trace import trace_throw
 
 
 class BoundedStart:
@@ -73,40 +76,27 @@ class BoundedStart:
         )
         self.trace, self.dynamics = FastTrace(mapping), BatchDynamics(mapping.robot)
 
-    def nominal(self, p, v, a, q_warm):
-        """q_c and its rates over the mapped joints along p + v t + a t²/2 up to the first
-        sample with s >= 0, shape (n, 3) each; None if it does not cross or a solve fails."""
-        spec, rows = self.mapping.spec, []
-        for k in range(self.n_max):
-            t = k * self.dt_s
-            if self.trace(p + v * t + 0.5 * a * t * t, v + a * t, a, q_warm) > 1e-9:
-                return None
-            q_warm = self.trace.q.copy()
-            rows.append((q_warm, self.trace.qd.copy(), self.trace.qdd.copy()))
-            if q_warm[spec.elbow_slot] >= spec.q_alpha:
-                return tuple(np.array(x) for x in zip(*rows, strict=True))
-        return None
+    def nominal(self, ball):
+        """The mapping's terms along p + v t + a t²/2 up to the catching surface (q_c traced
+        by :func:`catchmap.mapping.trace.trace_throw`, the monomials and their rates by
+        :func:`catchmap.learning.problem.prepare`), or None where it does not get there."""
+        t = np.arange(self.n_max)[:, None] * self.dt_s
+        p, v, a = (np.asarray(x, dtype=float) for x in (ball.p, ball.v, ball.a))
+        states = FlightStates(t[:, 0], p + v * t + 0.5 * a * t * t, v + a * t, a + 0 * t)
+        try:
+            return prepare(self.mapping, trace_throw(self.mapping, states, fast=self.trace))
+        except (MappingError, UnreachableThrow):
+            return None
 
-    def motion_terms(self, qm, qdm, qddm):
-        """q_c, q̇_c, q̈_c over all joints and φ, φ̇, φ̈ along the nominal flight."""
-        mp = self.mapping
-        phi, d1, d2 = basis(mp.spec, qm)
-        phi_d = np.einsum("nka,na->nk", d1, qdm)
-        phi_dd = np.einsum("nka,na->nk", d1, qddm) + np.einsum("nkab,na,nb->nk", d2, qdm, qdm)
-        full = [
-            np.array([mp.full(q, nominal=k == 0) for q in x]) for k, x in enumerate((qm, qdm, qddm))
-        ]
-        return full, (phi, phi_d, phi_dd)
-
-    def __call__(self, alpha_c, ball, q_map0):
-        out = self.nominal(ball.p, ball.v, ball.a, q_map0)
-        if out is None:
+    def __call__(self, alpha_c, ball):
+        data = self.nominal(ball)
+        if data is None:
             return alpha_c
-        base, phis = self.motion_terms(*out)
+        base, phis = (data.q_c, data.qd_c, data.qdd_c), (data.phi, data.phi_d, data.phi_dd)
         null = np.linalg.svd(np.vstack([phis[0][0], phis[1][0]]))[2][2:].T  # (K, K-2)
         terms = [p @ null for p in phis]
         tau_max = self.mapping.robot.tau_max
-        k0 = int(self.from_fraction * len(out[0]))
+        k0 = int(self.from_fraction * len(data.phi))
         Z = np.zeros((null.shape[1], alpha_c.shape[1]))
 
         def torque(Z):
@@ -163,7 +153,7 @@ def bounded_start(from_fraction):
             return
         if getattr(self, "_bounded", None) is None:
             self._bounded = BoundedStart(self.mapping, from_fraction)
-        alpha = self._bounded(self.alpha, ball, self._q_warm)
+        alpha = self._bounded(self.alpha, ball)
         if alpha is not self.alpha:
             self.alpha = alpha
             if self.fast is not None:
