@@ -151,3 +151,16 @@ def test_profiles_by_name():
 def test_limits_are_read_only(robot):
     with pytest.raises(ValueError):
         robot.tau_max[0] = 1e6
+
+
+def test_within_joint_limits_as_the_array_comparison(robot):
+    rng = np.random.default_rng(3)
+    span = robot.q_max - robot.q_min
+    poses = [robot.q_min + span * rng.uniform(-0.2, 1.2, robot.nq) for _ in range(300)]
+    poses += [robot.q_min.copy(), robot.q_max.copy(), np.full(robot.nq, np.nan)]
+    for q in poses:
+        expected = bool(np.all(q >= robot.q_min) and np.all(q <= robot.q_max))
+        assert robot.within_joint_limits(q) is expected
+        assert robot.within_joint_limits(q.tolist()) is expected
+    assert any(robot.within_joint_limits(q) for q in poses)
+    assert not all(robot.within_joint_limits(q) for q in poses)

@@ -101,3 +101,11 @@ def test_simulated_flight_follows_the_flight_model():
         gaps.append(np.linalg.norm(sim.ball_position() - throw.p_world[k]))
     # MuJoCo integrates the free ball at first order in the 1 ms step: ~1 mm per 0.2 s.
     assert max(gaps) < 3e-3
+
+
+def test_hand_geoms_are_the_hand_bodies_geoms():
+    model = build_model()
+    index = SceneIndex(model)
+    expected = {g for g in range(model.ngeom) if model.geom_bodyid[g] in index.hand_bodies}
+    assert index.hand_geoms == expected and len(expected) >= 7
+    assert not {index.ball_geom, index.floor_geom} & index.hand_geoms

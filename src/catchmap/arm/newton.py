@@ -7,6 +7,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from catchmap import linalg
+
 
 def newton(
     residual: Callable[[np.ndarray], np.ndarray],
@@ -29,8 +31,8 @@ def newton(
     norm = np.inf
     for _ in range(max_iter):
         err = residual(x)
-        norm = float(np.linalg.norm(err))
+        norm = linalg.norm(err)
         if norm <= tol:
             break
-        x = x - np.linalg.solve(jacobian(x), err)
+        x = x - linalg.solve(jacobian(x), err)
     return x, norm

@@ -134,7 +134,11 @@ class Robot:
         return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
 
     def within_joint_limits(self, q: np.ndarray) -> bool:
-        """Whether q lies inside the URDF's joint position limits."""
+        """Whether q lies inside the URDF's joint position limits (False where q holds NaN)."""
+        if type(q) is np.ndarray and q.shape == self.q_min.shape:
+            # The same comparisons on floats, without two array reductions.
+            bounds = zip(q.tolist(), self.q_min.tolist(), self.q_max.tolist(), strict=True)
+            return all(low <= x <= high for x, low, high in bounds)
         return bool(np.all(q >= self.q_min) and np.all(q <= self.q_max))
 
     def solve_catch_point(

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from catchmap import linalg
 from catchmap.arm.robot import Robot
 from catchmap.control.servo import Reference
 from catchmap.errors import CatchmapError
@@ -79,12 +80,12 @@ class FollowThrough:
         robot, joints, u = self.robot, self.joints, self.direction
         q_ref = robot.solve_catch_point(self.p0 + u * dist[0], self.q_ref, joints, iterations=3)
         J = robot.catch_jacobian(q_ref)[:, joints]
-        if np.linalg.cond(J) > 1e3 or not robot.within_joint_limits(q_ref):
+        if linalg.cond(J) > 1e3 or not robot.within_joint_limits(q_ref):
             return None
         qd_ref = np.zeros(robot.nq)
-        qd_ref[joints] = np.linalg.solve(J, u * dist_d[0])
+        qd_ref[joints] = linalg.solve(J, u * dist_d[0])
         qdd_ref = np.zeros(robot.nq)
-        qdd_ref[joints] = np.linalg.solve(J, u * dist_dd[0] - robot.catch_jdot_qdot(q_ref, qd_ref))
+        qdd_ref[joints] = linalg.solve(J, u * dist_dd[0] - robot.catch_jdot_qdot(q_ref, qd_ref))
         self.q_ref, self.finished = q_ref, finished
         return Reference(q_ref, qd_ref, qdd_ref)
 

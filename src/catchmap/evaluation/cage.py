@@ -39,17 +39,23 @@ class Cage:
         distal_length = 2.0 * float(model.geom_size[distal_geom, 1])
         self.finger_length_m = float(np.linalg.norm(model.body_pos[distal])) + distal_length
         self._finger_qpos = np.array([model.joint(n).qposadr[0] for n in FINGER_JOINTS])
+        self._views = None
 
     def ball_in_palm_frame(self, sim) -> np.ndarray:
         """The ball's centre in the palm frame [m], shape (3,)."""
-        R = sim.data.xmat[self.palm].reshape(3, 3)
-        return R.T @ (sim.ball_position() - sim.data.xpos[self.palm])
+        if self._views is None or self._views[0] is not sim.data:
+            # Views into this data's arrays, taken once: they follow every step.
+            data, adr = sim.data, sim.index.ball_qpos
+            R = data.xmat[self.palm].reshape(3, 3)
+            self._views = (data, R.T, data.xpos[self.palm], data.qpos[adr : adr + 3])
+        _, R_T, palm, ball = self._views
+        return R_T @ (ball - palm)
 
     def contains(self, sim) -> bool:
         """Whether the ball's centre is inside the cage now."""
-        c = self.ball_in_palm_frame(sim)
-        inside_circle = np.hypot(c[0], c[1]) < self.base_radius_m
-        return bool(inside_circle and self.face_z_m < c[2] < self.face_z_m + self.finger_length_m)
+        x, y, z = self.ball_in_palm_frame(sim).tolist()
+        inside_circle = np.hypot(x, y) < self.base_radius_m
+        return bool(inside_circle and self.face_z_m < z < self.face_z_m + self.finger_length_m)
 
     def closed(self, sim) -> bool:
         """Whether the fingers are closed, by their measured angles."""

@@ -180,7 +180,7 @@ class Monitor:
         t = float(sim.data.time)
         on_hand = False
         for other in sim.step_contacts:
-            if int(sim.model.geom_bodyid[other]) in index.hand_bodies:
+            if other in index.hand_geoms:
                 if not self.touched_hand:
                     self.contact_speed = float(
                         np.linalg.norm(sim.body_velocity(index.catch_body) - sim.ball_velocity())
@@ -221,7 +221,7 @@ class Monitor:
     def _end_state(self) -> dict:
         sim, index = self.sim, self.sim.index
         touching = sim.ball_contacts()
-        on_hand = any(int(sim.model.geom_bodyid[g]) in index.hand_bodies for g in touching)
+        on_hand = any(g in index.hand_geoms for g in touching)
         return {
             "held": on_hand and index.floor_geom not in touching,
             "caged": self.cage.contains(sim),

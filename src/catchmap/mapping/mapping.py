@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from catchmap import linalg
 from catchmap.arm.newton import newton
 from catchmap.arm.robot import Robot
 from catchmap.errors import InvalidParameter, MappingError
@@ -162,8 +163,8 @@ class Mapping:
             if not np.all(np.isfinite(value)):
                 raise MappingError(f"ball {name} must be finite, got {value!r}")
         J = self.kin.jacobian(q_map)
-        qd_map = np.linalg.solve(J, rd)
-        qdd_map = np.linalg.solve(J, rdd - self.kin.jdot_qdot(q_map, qd_map))
+        qd_map = linalg.solve(J, rd)
+        qdd_map = linalg.solve(J, rdd - self.kin.jdot_qdot(q_map, qd_map))
         phi, d1, d2 = basis(self.spec, q_map)
         phi_d = d1 @ qd_map
         phi_dd = d1 @ qdd_map + np.einsum("kab,a,b->k", d2, qd_map, qd_map)
@@ -188,7 +189,7 @@ class Mapping:
         for name, value in (("velocity", rd), ("acceleration", rdd)):
             if not np.all(np.isfinite(value)):
                 raise MappingError(f"ball {name} must be finite, got {value!r}")
-        qd_map = np.linalg.solve(self.kin.jacobian(q_map), rd)
+        qd_map = linalg.solve(self.kin.jacobian(q_map), rd)
         phi, d1, _ = basis(self.spec, q_map, second=False)
         q_c, qd_c = self.full(q_map), self.full(qd_map, nominal=False)
         return StartTerms(q_c, qd_c, phi, d1 @ qd_map, q_map.copy())

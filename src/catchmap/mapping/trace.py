@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from catchmap import linalg
 from catchmap.ball.flight import FlightStates
 from catchmap.errors import UnreachableThrow
 from catchmap.mapping.mapping import Mapping
@@ -84,8 +85,8 @@ def _solve_along(mapping: Mapping, states: FlightStates, name: str, fast, rates:
             q, _ = mapping.solve(states.p[k], q_warm)
             if rates:
                 J = mapping.kin.jacobian(q)
-                qd = np.linalg.solve(J, states.v[k])
-                qdd = np.linalg.solve(J, states.a[k] - mapping.kin.jdot_qdot(q, qd))
+                qd = linalg.solve(J, states.v[k])
+                qdd = linalg.solve(J, states.a[k] - mapping.kin.jdot_qdot(q, qd))
         qs.append(q)
         if rates:
             qds.append(qd), qdds.append(qdd)
@@ -112,9 +113,7 @@ def _crossing(mapping: Mapping, states: FlightStates, q_map: np.ndarray):
     r_catch = states.p[n - 2] + u * (states.p[n - 1] - states.p[n - 2])
     v_catch = states.v[n - 2] + u * (states.v[n - 1] - states.v[n - 2])
     q_c_catch, _ = mapping.solve(r_catch, q_map[-1])
-    qd_catch = mapping.full(
-        np.linalg.solve(mapping.kin.jacobian(q_c_catch), v_catch), nominal=False
-    )
+    qd_catch = mapping.full(linalg.solve(mapping.kin.jacobian(q_c_catch), v_catch), nominal=False)
     return t_catch, r_catch, v_catch, qd_catch, bool(np.all(np.diff(s) > 0))
 
 

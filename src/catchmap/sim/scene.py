@@ -269,6 +269,9 @@ class SceneIndex:
         self.ball_geom = model.geom("ball").id
         self.floor_geom = model.geom("floor").id
         self.hand_bodies = frozenset(model.body(name).id for name in HAND_LINKS)
+        self.hand_geoms = frozenset(
+            g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in self.hand_bodies
+        )
         self.catch_body = model.body("catch").id
         self.arm_act = np.array([model.actuator(f"tau_{n}").id for n in ARM_JOINTS])
         self.finger_act = np.array([model.actuator(f"pos_{n}").id for n in FINGER_JOINTS])
