@@ -26,6 +26,8 @@ import numpy as np
 from catchmap.arm.robot import HAND_OPEN, Q_READY, Robot
 from catchmap.control.guard import Guard
 from catchmap.control.hand import Hand
+from catchmap.control.hold import CompiledHold
+from catchmap.control.hold import library as hold_library
 from catchmap.control.limits import LimitShield, braking_deceleration, coupled_deceleration
 from catchmap.control.phases import Brake, FollowThrough
 from catchmap.control.servo import Reference, Servo
@@ -173,6 +175,8 @@ class CatchController:
             config.fingers_open,
             dt_s,
         )
+        lib = hold_library()
+        self._compiled_hold = CompiledHold(self, lib) if lib is not None else None
         self.reset()
 
     def reset(self) -> None:
@@ -212,8 +216,16 @@ class CatchController:
         Never raises; the command is finite and within the limits whatever it is given
         (:class:`catchmap.control.guard.Guard`): a ball state that is not finite or not
         physical is no measurement, and a joint state that is not finite (or a fault
-        inside) latches gravity compensation with damping (phase ``fault``).
+        inside) latches gravity compensation with damping (phase ``fault``). At rest the
+        cycle runs compiled where it can (:mod:`catchmap.control.hold`: the same command).
         """
+        if self.phase == "hold" and self._compiled_hold is not None:
+            try:
+                command = self._compiled_hold.cycle(time_s, joints)
+            except Exception:  # it changes nothing before it succeeds: the guard's cycle runs
+                command, self._compiled_hold = None, None
+            if command is not None:
+                return command
         command = self._guard.step(time_s, ball, joints)
         if self._guard.fault:
             self.phase, self.failure = "fault", self._guard.fault

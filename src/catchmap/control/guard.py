@@ -131,6 +131,14 @@ class Guard:
         self._command_last = command
         return command
 
+    def passed(self, time_s, q: np.ndarray, command: Command) -> None:
+        """A cycle its caller ran itself after making :meth:`step`'s checks (a compiled
+        cycle): the clock, the last valid pose and the last command move on as
+        :meth:`step` moves them."""
+        self._time(time_s)
+        self._q_last = q
+        self._command_last = command
+
     def _time(self, time_s) -> float:
         try:
             t = float(time_s)

@@ -141,8 +141,7 @@ class LimitShield:
         """The reference to track, and whether it differs from ``ref``; ``q``, ``qd``: the
         measured joints, checked too when given."""
         if self._passes(ref, q, qd):
-            self._braking, self.stopping = self.decel, False
-            self._last = ref
+            self.passed(ref)
             return ref, False
         last = self._last
         changed = not (np.abs(ref.qd) <= self.qd_max).all()
@@ -173,6 +172,12 @@ class LimitShield:
         )
         self._last = Reference(q, qd, qdd)
         return self._last, True
+
+    def passed(self, ref: Reference) -> None:
+        """``ref`` passed unchanged this cycle (by :meth:`shape`, or by a compiled cycle that
+        made its test): nothing is braking, and the next cycle starts from it."""
+        self._braking, self.stopping = self.decel, False
+        self._last = ref
 
     def _passes(self, ref: Reference, q, qd) -> bool:
         """Whether the reference passes unchanged: no joint held, every speed within the

@@ -1,0 +1,117 @@
+"""The direct controller's cycle at rest, compiled (``hold.c``): most of a caught throw's
+cycles (the arm holds the ball for half a second at measured rest before the throw ends).
+
+At rest a cycle is gravity compensation plus PD on the rest pose, after the guard's checks
+and the limit shield's. :class:`CompiledHold` runs that cycle in one C call where it is
+only that: the guard has not faulted, the joint state is four floats each that the guard
+accepts, the shield holds no joint back and would pass the rest pose unchanged with the
+measured arm able to stop inside its limits, and the fingers have settled. The gravity
+torque comes from Pinocchio (:meth:`Robot.gravity`) as in the Python cycle; the C does the
+checks and the arithmetic in NumPy's order, so the command is the same bit for bit (test).
+Where any condition fails the C says so and the Python cycle, which is the reference, runs
+instead; nothing has changed by then. ``CATCHMAP_NATIVE_HOLD=0``: the Python cycle always.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import os
+from importlib import resources
+
+import numpy as np
+
+from catchmap.control.guard import MAX_JOINT_ANGLE_RAD, MAX_JOINT_SPEED_RAD_S
+from catchmap.control.servo import Reference
+from catchmap.control.types import Command, JointState
+from catchmap.native import load_compiled
+
+FLAGS = ("-O2", "-ffp-contract=off")  # no fused multiply-adds: NumPy's rounding
+_P = ctypes.c_void_p
+_SIGNATURES = {
+    "cm_hold": (ctypes.c_int, [_P, _P, _P]),
+    "cm_hold_settings_size": (ctypes.c_int, []),
+}
+# The settings' layout (hold.c's enum).
+HOLD_Q, KP, KD, TAU_MAX, REF_DECEL, REF_LOW, REF_HIGH = 0, 4, 8, 12, 16, 20, 24
+ARM_DECEL, ARM_LOW, ARM_HIGH, QD_MAX, FINGERS, FINGER_LOW, FINGER_HIGH = 28, 32, 36, 40, 44, 50, 56
+MAX_ANGLE, MAX_SPEED, SIZE = 62, 63, 64
+_FLOAT = np.dtype(float)
+
+
+@functools.cache
+def library() -> ctypes.CDLL | None:
+    """``hold.c`` compiled, or None (no compiler, its layout not this module's, or
+    ``CATCHMAP_NATIVE_HOLD=0``)."""
+    if os.environ.get("CATCHMAP_NATIVE_HOLD", "1") == "0":
+        return None
+    text = resources.files("catchmap.control").joinpath("hold.c").read_text()
+    lib = load_compiled("catchmap_hold", text, _SIGNATURES, FLAGS)
+    return lib if lib is not None and lib.cm_hold_settings_size() == SIZE else None
+
+
+class CompiledHold:
+    """The rest cycle of one :class:`catchmap.control.direct.CatchController`, compiled.
+
+    Args:
+        controller: the controller (its servo, shield, hand and guard give the settings;
+            they are constant for its life).
+        lib: :func:`library`.
+    """
+
+    def __init__(self, controller, lib: ctypes.CDLL) -> None:
+        self.controller = controller
+        shield, guard, nq = controller.shield, controller._guard, controller.robot.nq
+        s = np.zeros(SIZE)
+        s[KP : KP + 4], s[KD : KD + 4] = controller.servo.kp, controller.servo.kd
+        s[TAU_MAX : TAU_MAX + 4] = controller.servo.tau_max
+        s[REF_DECEL : REF_DECEL + 4] = shield.decel
+        s[REF_LOW : REF_LOW + 4], s[REF_HIGH : REF_HIGH + 4] = shield.low, shield.high
+        s[ARM_DECEL : ARM_DECEL + 4] = shield.arm_decel
+        s[ARM_LOW : ARM_LOW + 4], s[ARM_HIGH : ARM_HIGH + 4] = shield.arm_low, shield.arm_high
+        s[QD_MAX : QD_MAX + 4] = shield.qd_max
+        s[FINGER_LOW : FINGER_LOW + 6] = guard.finger_low
+        s[FINGER_HIGH : FINGER_HIGH + 6] = guard.finger_high
+        s[MAX_ANGLE], s[MAX_SPEED] = MAX_JOINT_ANGLE_RAD, MAX_JOINT_SPEED_RAD_S
+        if not (nq == 4 and np.array_equal(guard._tau_low, -controller.servo.tau_max)):
+            raise ValueError("the compiled rest cycle is for a 4-joint arm, one torque limit")
+        self.settings, self._pose = s, s[HOLD_Q : HOLD_Q + 4]
+        self._fingers = s[FINGERS : FINGERS + 6]
+        self._in, self._out = np.zeros(12), np.zeros(10)
+        self._call = functools.partial(
+            lib.cm_hold, s.ctypes.data, self._in.ctypes.data, self._out.ctypes.data
+        )
+
+    def cycle(self, time_s: float, joints: JointState) -> Command | None:
+        """This cycle's command, or None where the Python cycle must run it."""
+        c = self.controller
+        guard, shield, hand = c._guard, c.shield, c.hand
+        if guard.fault or not hand.settled or True in shield.engaged.tolist():
+            return None
+        q, qd = getattr(joints, "q", None), getattr(joints, "qd", None)
+        if not (_vector4(q) and _vector4(qd)):
+            return None
+        self._pose[:], self._fingers[:] = c._hold_q, hand.target
+        inputs = self._in
+        inputs[:4], inputs[4:8], inputs[8:] = q, qd, c.robot.gravity(q)
+        if not self._call():
+            return None
+        zero = np.zeros(4)
+        shield.passed(Reference(c._hold_q, zero, zero))
+        out = self._out
+        command = Command(
+            out[:4].copy(),
+            out[4:].copy(),
+            "hold",
+            c._hold_q.copy(),
+            zero.copy(),
+            False,
+            None,
+            c.failure,
+        )
+        guard.passed(time_s, q, command)
+        return command
+
+
+def _vector4(x) -> bool:
+    return type(x) is np.ndarray and x.dtype == _FLOAT and x.shape == (4,)

@@ -1,0 +1,165 @@
+"""The direct controller's compiled rest cycle (control/hold.c) against the Python cycle it
+stands in for: the same command and the same state after it, cycle by cycle, for closed-loop
+throws and for joint states a real arm's sensors could send at rest."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from catchmap.ball.scenarios import generate_throws
+from catchmap.control import hold
+from catchmap.control.types import Command, JointState
+from catchmap.evaluation.episode import build_rig, run_throw, simulate
+
+pytestmark = pytest.mark.skipif(hold.library() is None, reason="no compiled rest cycle")
+
+
+def _rigs():
+    compiled, python = build_rig(vision="ideal"), build_rig(vision="ideal")
+    python.controller._compiled_hold = None
+    assert compiled.controller._compiled_hold is not None
+    return compiled, python
+
+
+def _counting(controller) -> list:
+    """Counts the cycles the compiled rest cycle answered."""
+    answered, cycle = [], controller._compiled_hold.cycle
+
+    def counted(*args):
+        command = cycle(*args)
+        answered.append(command is not None)
+        return command
+
+    controller._compiled_hold.cycle = counted
+    return answered
+
+
+def _recording(controller) -> list:
+    commands, step = [], controller.step
+
+    def recorded(*args):
+        command = step(*args)
+        commands.append(command)
+        return command
+
+    controller.step = recorded
+    return commands
+
+
+def _same_command(a: Command, b: Command) -> bool:
+    for field in dataclasses.fields(Command):
+        x, y = getattr(a, field.name), getattr(b, field.name)
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            if not (np.array_equal(x, y, equal_nan=True) and x.dtype == y.dtype):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+def _state(controller) -> tuple:
+    """What a cycle leaves behind in the controller, its guard and its shield."""
+    guard, shield = controller._guard, controller.shield
+    last = shield._last
+    return (
+        controller.phase,
+        controller.failure,
+        guard.fault,
+        guard._t_last,
+        guard._q_last.tolist(),
+        None if last is None else [x.tolist() for x in (last.q, last.qd, last.qdd)],
+        shield.engaged.tolist(),
+        shield.stopping,
+        shield._braking.tolist(),
+        controller.hand.settled,
+    )
+
+
+@pytest.mark.parametrize("family", ["paper", "deflect", "lob", "late"])
+def test_closed_loop_throws_are_the_python_cycles_bit_for_bit(family):
+    compiled, python = _rigs()
+    answered = _counting(compiled.controller)
+    for throw in generate_throws(3, seed=23, scenario=family):
+        commands = _recording(compiled.controller), _recording(python.controller)
+        records = [repr(dataclasses.asdict(run_throw(throw, rig))) for rig in (compiled, python)]
+        assert records[0] == records[1]
+        assert len(commands[0]) == len(commands[1])
+        assert all(_same_command(a, b) for a, b in zip(*commands, strict=True))
+        for rig in (compiled, python):
+            del rig.controller.step  # the recording wrapper
+    if family in ("paper", "deflect"):  # caught: most cycles at rest
+        assert sum(answered) > 500
+
+
+def _at_rest(rig):
+    throw = generate_throws(1, seed=31)[0]
+    simulate(rig, throw)
+    assert rig.controller.phase == "hold"
+    return rig.sim.arm_state()
+
+
+def _joint_states(q_rest, robot, rng):
+    """Joint states at rest and the odd ones: near and past the limits, moving out at
+    speed, beyond the guard's bounds, NaN and inf, other types and shapes."""
+    for k in range(400):
+        q = q_rest + rng.normal(scale=0.01, size=4)
+        qd = rng.normal(scale=0.02, size=4)
+        kind = k % 10
+        if kind == 1:
+            j = rng.integers(4)
+            q[j] = robot.q_max[j] - rng.uniform(0.0, 0.05)
+            qd[j] = rng.uniform(0.0, 3.0)
+        elif kind == 2:
+            qd = rng.normal(scale=5.0, size=4)
+        elif kind == 3:
+            q[rng.integers(4)] = [math.nan, math.inf, 7.0, -7.0][k // 10 % 4]
+        elif kind == 4:
+            qd[rng.integers(4)] = [math.nan, -math.inf, 250.0, 1e300][k // 10 % 4]
+        elif kind == 5:
+            yield JointState(q.tolist(), qd), k
+            continue
+        elif kind == 6:
+            yield JointState(q.astype(np.float32), qd), k
+            continue
+        elif kind == 7 and k == 7:
+            yield JointState(q[:3], qd), k
+            continue
+        yield JointState(q, qd), k
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_odd_joint_states_at_rest_are_the_python_cycles(seed):
+    compiled, python = _rigs()
+    q_rest, _ = _at_rest(compiled)
+    _at_rest(python)
+    answered = _counting(compiled.controller)
+    rng = np.random.default_rng(seed)
+    t = 2.0
+    for joints, k in _joint_states(q_rest, compiled.robot, rng):
+        t += 1e-3 if k % 50 else -5e-3  # now and then a time that goes backwards
+        a = compiled.controller.step(t, None, joints)
+        b = python.controller.step(t, None, joints)
+        assert _same_command(a, b), k
+        assert _state(compiled.controller) == _state(python.controller), k
+        assert np.all(np.isfinite(a.tau)) and np.all(np.abs(a.tau) <= compiled.robot.tau_max)
+    assert any(answered) and not all(answered)
+    assert compiled.controller.phase in ("hold", "fault")
+
+
+def test_a_shield_that_holds_a_joint_back_is_left_to_python():
+    compiled, python = _rigs()
+    q_rest, _ = _at_rest(compiled)
+    _at_rest(python)
+    answered = _counting(compiled.controller)
+    robot = compiled.robot
+    q = q_rest.copy()
+    q[1] = robot.q_max[1] - 0.02
+    qd = np.array([0.0, 2.0, 0.0, 0.0])  # cannot stop inside the limit
+    for k in range(30):
+        joints = JointState(q, qd) if k < 3 else JointState(q_rest, np.zeros(4))
+        a = compiled.controller.step(3.0 + 1e-3 * k, None, joints)
+        b = python.controller.step(3.0 + 1e-3 * k, None, joints)
+        assert _same_command(a, b) and _state(compiled.controller) == _state(python.controller)
+    assert not any(answered[:3])
