@@ -31,6 +31,18 @@ def per_call(fn, n):
     return best
 
 
+def paired(reference, candidate, n: int = 5000, pairs: int = 15) -> tuple[float, float]:
+    """Per-call times of ``reference`` and ``candidate`` measured back to back ``pairs``
+    times: the medians, whose ratio is the median of the pairs' ratios (the machine's speed
+    drifts between pairs, hardly within one)."""
+    times = []
+    for _ in range(pairs):
+        times.append((per_call(reference, n), per_call(candidate, n)))
+    ratios = [c / r for r, c in times]
+    k = int(np.argsort(ratios)[len(ratios) // 2])
+    return times[k]
+
+
 def main() -> None:
     robot = Robot()
     learned = load_default_mapping(robot)
@@ -44,12 +56,16 @@ def main() -> None:
     fast.start(learned.alpha, q_warm)
 
     q, v, a = first.q, first.qd, first.qdd
-    t_rnea = per_call(lambda: pin.rnea(robot.model, robot.data, q, v, a), 20000)
-    t_fast = per_call(lambda: fast.cycle(r, rd, rdd), 20000)
+    t_rnea, t_fast = paired(
+        lambda: pin.rnea(robot.model, robot.data, q, v, a), lambda: fast.cycle(r, rd, rdd)
+    )
     t_ref = per_call(lambda: mapping.motion(learned.alpha, r, rd, rdd, q_warm), 500)
     print(f"compiled: {fast.compiled}")
     print(f"pinocchio.rnea (reference):  {t_rnea * 1e6:8.2f} us")
-    print(f"fast cycle (generated C):    {t_fast * 1e6:8.2f} us  = {t_fast / t_rnea:5.2f} x rnea")
+    print(
+        f"fast cycle (generated C):    {t_fast * 1e6:8.2f} us  = {t_fast / t_rnea:5.2f} x rnea"
+        " (median of 15 back-to-back pairs)"
+    )
     print(f"reference cycle (NumPy/pin): {t_ref * 1e6:8.2f} us  = {t_ref / t_rnea:5.1f} x rnea")
     run_first = first_cycle(robot, learned, states)
     singles = []
