@@ -24,10 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from catchmap.arm.robot import HAND_OPEN, Q_READY, Robot
+from catchmap.control.compiled import CompiledCycles
+from catchmap.control.compiled import library as compiled_library
 from catchmap.control.guard import Guard
 from catchmap.control.hand import Hand
-from catchmap.control.hold import CompiledHold
-from catchmap.control.hold import library as hold_library
 from catchmap.control.limits import LimitShield, braking_deceleration, coupled_deceleration
 from catchmap.control.phases import Brake, FollowThrough
 from catchmap.control.servo import Reference, Servo
@@ -175,8 +175,8 @@ class CatchController:
             config.fingers_open,
             dt_s,
         )
-        lib = hold_library()
-        self._compiled_hold = CompiledHold(self, lib) if lib is not None else None
+        lib = compiled_library()
+        self._compiled = CompiledCycles(self, lib) if lib is not None else None
         self.reset()
 
     def reset(self) -> None:
@@ -217,13 +217,13 @@ class CatchController:
         (:class:`catchmap.control.guard.Guard`): a ball state that is not finite or not
         physical is no measurement, and a joint state that is not finite (or a fault
         inside) latches gravity compensation with damping (phase ``fault``). At rest the
-        cycle runs compiled where it can (:mod:`catchmap.control.hold`: the same command).
+        cycle runs compiled where it can (:mod:`catchmap.control.compiled`: the same command).
         """
-        if self.phase == "hold" and self._compiled_hold is not None:
+        if self.phase == "hold" and self._compiled is not None:
             try:
-                command = self._compiled_hold.cycle(time_s, joints)
+                command = self._compiled.hold(time_s, joints)
             except Exception:  # it changes nothing before it succeeds: the guard's cycle runs
-                command, self._compiled_hold = None, None
+                command, self._compiled = None, None
             if command is not None:
                 return command
         command = self._guard.step(time_s, ball, joints)
@@ -364,11 +364,19 @@ class CatchController:
 
     def _track_command(self, q, qd) -> _Output:
         q_d, qd_d, tau_d = self._last
-        ref, shaped = self.shield.shape(Reference(q_d, qd_d, self._qdd_des), q, qd)
-        if shaped:
-            tau_d = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
-        tau = self.servo.torque(tau_d, ref.q, ref.qd, q, qd)
+        ref = Reference(q_d, qd_d, self._qdd_des)
+        tau = self._servo_passing(ref, tau_d, q, qd)
+        if tau is None:
+            ref, shaped = self.shield.shape(ref, q, qd)
+            if shaped:
+                tau_d = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
+            tau = self.servo.torque(tau_d, ref.q, ref.qd, q, qd)
         return tau, self.hand.targets(), ref.q, ref.qd
+
+    def _servo_passing(self, ref: Reference, tau_ff, q, qd) -> np.ndarray | None:
+        """The servo's torque on a reference the shield passes unchanged, compiled (the
+        shield records it); None where the shield must shape it, or nothing is compiled."""
+        return None if self._compiled is None else self._compiled.servo(ref, tau_ff, q, qd)
 
     # --- after the catch -----------------------------------------------------------------
 
@@ -408,11 +416,15 @@ class CatchController:
 
     def _reference_command(self, time_s, ref: Reference, q, qd) -> _Output:
         """Computed torque on a phase's reference; at the phase's end, rest begins."""
-        ref, _ = self.shield.shape(ref, q, qd)
+        tau_ff = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
+        tau = self._servo_passing(ref, tau_ff, q, qd)
+        if tau is None:
+            ref, shaped = self.shield.shape(ref, q, qd)
+            if shaped:
+                tau_ff = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
+            tau = self.servo.torque(tau_ff, ref.q, ref.qd, q, qd)
         if self._phase_object.finished:
             self.phase, self.t_rest_s, self._hold_q = "hold", time_s, ref.q
-        tau_ff = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
-        tau = self.servo.torque(tau_ff, ref.q, ref.qd, q, qd)
         return tau, self.hand.targets(), ref.q, ref.qd
 
     def _hold(self, q, qd) -> _Output:

@@ -1,15 +1,20 @@
-"""The direct controller's cycle at rest, compiled (``hold.c``): most of a caught throw's
-cycles (the arm holds the ball for half a second at measured rest before the throw ends).
+"""The direct controller's cycles compiled where they are only arithmetic (``compiled.c``).
 
-At rest a cycle is gravity compensation plus PD on the rest pose, after the guard's checks
-and the limit shield's. :class:`CompiledHold` runs that cycle in one C call where it is
-only that: the guard has not faulted, the joint state is four floats each that the guard
-accepts, the shield holds no joint back and would pass the rest pose unchanged with the
-measured arm able to stop inside its limits, and the fingers have settled. The gravity
-torque comes from Pinocchio (:meth:`Robot.gravity`) as in the Python cycle; the C does the
-checks and the arithmetic in NumPy's order, so the command is the same bit for bit (test).
-Where any condition fails the C says so and the Python cycle, which is the reference, runs
-instead; nothing has changed by then. ``CATCHMAP_NATIVE_HOLD=0``: the Python cycle always.
+Two pieces of :class:`catchmap.control.direct.CatchController`'s cycle run in C:
+
+- :meth:`CompiledCycles.servo`: the servo on a reference the limit shield passes unchanged
+  (every tracking cycle that is not braking at a limit): the shield's test and the
+  computed-torque + PD law in one call.
+- :meth:`CompiledCycles.hold`: a whole cycle at rest, most of a caught throw's cycles (the
+  arm holds the ball half a second at measured rest before the throw ends), where it is only
+  gravity compensation plus PD on the rest pose: the guard has not faulted, the joint state
+  is four floats each that the guard accepts, the shield holds no joint back and passes the
+  rest pose with the measured arm able to stop inside its limits, the fingers have settled.
+
+The feed-forward torque comes from Pinocchio as in the Python cycle (gravity at rest); the C
+makes the checks and the arithmetic in NumPy's order, so commands are the same bit for bit
+(tests). Where a condition fails it says so and the Python, which is the reference, runs
+instead; nothing has changed by then. ``CATCHMAP_NATIVE_CONTROL=0``: the Python always.
 """
 
 from __future__ import annotations
@@ -30,7 +35,8 @@ FLAGS = ("-O2", "-ffp-contract=off")  # no fused multiply-adds: NumPy's rounding
 _P = ctypes.c_void_p
 _SIGNATURES = {
     "cm_hold": (ctypes.c_int, [_P, _P, _P]),
-    "cm_hold_settings_size": (ctypes.c_int, []),
+    "cm_servo_passing": (ctypes.c_int, [_P, _P, _P]),
+    "cm_control_settings_size": (ctypes.c_int, []),
 }
 # The settings' layout (hold.c's enum).
 HOLD_Q, KP, KD, TAU_MAX, REF_DECEL, REF_LOW, REF_HIGH = 0, 4, 8, 12, 16, 20, 24
@@ -41,17 +47,17 @@ _FLOAT = np.dtype(float)
 
 @functools.cache
 def library() -> ctypes.CDLL | None:
-    """``hold.c`` compiled, or None (no compiler, its layout not this module's, or
-    ``CATCHMAP_NATIVE_HOLD=0``)."""
-    if os.environ.get("CATCHMAP_NATIVE_HOLD", "1") == "0":
+    """``compiled.c`` compiled, or None (no compiler, its layout not this module's, or
+    ``CATCHMAP_NATIVE_CONTROL=0``)."""
+    if os.environ.get("CATCHMAP_NATIVE_CONTROL", "1") == "0":
         return None
-    text = resources.files("catchmap.control").joinpath("hold.c").read_text()
-    lib = load_compiled("catchmap_hold", text, _SIGNATURES, FLAGS)
-    return lib if lib is not None and lib.cm_hold_settings_size() == SIZE else None
+    text = resources.files("catchmap.control").joinpath("compiled.c").read_text()
+    lib = load_compiled("catchmap_control", text, _SIGNATURES, FLAGS)
+    return lib if lib is not None and lib.cm_control_settings_size() == SIZE else None
 
 
-class CompiledHold:
-    """The rest cycle of one :class:`catchmap.control.direct.CatchController`, compiled.
+class CompiledCycles:
+    """The compiled cycles of one :class:`catchmap.control.direct.CatchController`.
 
     Args:
         controller: the controller (its servo, shield, hand and guard give the settings;
@@ -77,12 +83,26 @@ class CompiledHold:
             raise ValueError("the compiled rest cycle is for a 4-joint arm, one torque limit")
         self.settings, self._pose = s, s[HOLD_Q : HOLD_Q + 4]
         self._fingers = s[FINGERS : FINGERS + 6]
-        self._in, self._out = np.zeros(12), np.zeros(10)
-        self._call = functools.partial(
-            lib.cm_hold, s.ctypes.data, self._in.ctypes.data, self._out.ctypes.data
-        )
+        self._in, self._out = np.zeros(20), np.zeros(10)
+        buffers = (s.ctypes.data, self._in.ctypes.data, self._out.ctypes.data)
+        self._hold = functools.partial(lib.cm_hold, *buffers)
+        self._servo = functools.partial(lib.cm_servo_passing, *buffers)
 
-    def cycle(self, time_s: float, joints: JointState) -> Command | None:
+    def servo(self, ref: Reference, tau_ff: np.ndarray, q: np.ndarray, qd: np.ndarray):
+        """The servo's torque on ``ref`` [N m], shape (4,), where the shield passes it
+        unchanged (recorded in the shield as :meth:`LimitShield.shape` records it); None
+        where the shield must shape it."""
+        vectors = (ref.q, ref.qd, tau_ff, q, qd)
+        if True in self.controller.shield.engaged.tolist() or not all(map(_vector4, vectors)):
+            return None
+        inputs = self._in
+        inputs[:4], inputs[4:8], inputs[8:12], inputs[12:16], inputs[16:] = vectors
+        if not self._servo():
+            return None
+        self.controller.shield.passed(ref)
+        return self._out[:4].copy()
+
+    def hold(self, time_s: float, joints: JointState) -> Command | None:
         """This cycle's command, or None where the Python cycle must run it."""
         c = self.controller
         guard, shield, hand = c._guard, c.shield, c.hand
@@ -93,8 +113,8 @@ class CompiledHold:
             return None
         self._pose[:], self._fingers[:] = c._hold_q, hand.target
         inputs = self._in
-        inputs[:4], inputs[4:8], inputs[8:] = q, qd, c.robot.gravity(q)
-        if not self._call():
+        inputs[:4], inputs[4:8], inputs[8:12] = q, qd, c.robot.gravity(q)
+        if not self._hold():
             return None
         zero = np.zeros(4)
         shield.passed(Reference(c._hold_q, zero, zero))

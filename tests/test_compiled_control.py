@@ -1,6 +1,7 @@
-"""The direct controller's compiled rest cycle (control/hold.c) against the Python cycle it
-stands in for: the same command and the same state after it, cycle by cycle, for closed-loop
-throws and for joint states a real arm's sensors could send at rest."""
+"""The direct controller's compiled cycles (control/compiled.c) against the Python they stand
+in for: the same command and the same state after it, cycle by cycle, for closed-loop
+throws, for joint states a real arm's sensors could send at rest, and for references and
+arm states in and beyond the limits."""
 
 import dataclasses
 import math
@@ -9,30 +10,31 @@ import numpy as np
 import pytest
 
 from catchmap.ball.scenarios import generate_throws
-from catchmap.control import hold
+from catchmap.control import compiled as compiled_control
+from catchmap.control.servo import Reference
 from catchmap.control.types import Command, JointState
 from catchmap.evaluation.episode import build_rig, run_throw, simulate
 
-pytestmark = pytest.mark.skipif(hold.library() is None, reason="no compiled rest cycle")
+pytestmark = pytest.mark.skipif(compiled_control.library() is None, reason="no compiled rest cycle")
 
 
 def _rigs():
     compiled, python = build_rig(vision="ideal"), build_rig(vision="ideal")
-    python.controller._compiled_hold = None
-    assert compiled.controller._compiled_hold is not None
+    python.controller._compiled = None
+    assert compiled.controller._compiled is not None
     return compiled, python
 
 
-def _counting(controller) -> list:
-    """Counts the cycles the compiled rest cycle answered."""
-    answered, cycle = [], controller._compiled_hold.cycle
+def _counting(controller, name: str = "hold") -> list:
+    """Whether the compiled ``hold`` (or ``servo``) answered, call by call."""
+    answered, call = [], getattr(controller._compiled, name)
 
     def counted(*args):
-        command = cycle(*args)
-        answered.append(command is not None)
-        return command
+        result = call(*args)
+        answered.append(result is not None)
+        return result
 
-    controller._compiled_hold.cycle = counted
+    setattr(controller._compiled, name, counted)
     return answered
 
 
@@ -81,6 +83,7 @@ def _state(controller) -> tuple:
 def test_closed_loop_throws_are_the_python_cycles_bit_for_bit(family):
     compiled, python = _rigs()
     answered = _counting(compiled.controller)
+    servo_answered = _counting(compiled.controller, "servo")
     for throw in generate_throws(3, seed=23, scenario=family):
         commands = _recording(compiled.controller), _recording(python.controller)
         records = [repr(dataclasses.asdict(run_throw(throw, rig))) for rig in (compiled, python)]
@@ -91,6 +94,7 @@ def test_closed_loop_throws_are_the_python_cycles_bit_for_bit(family):
             del rig.controller.step  # the recording wrapper
     if family in ("paper", "deflect"):  # caught: most cycles at rest
         assert sum(answered) > 500
+    assert sum(servo_answered) > 100  # tracking, following, braking
 
 
 def _at_rest(rig):
@@ -163,3 +167,37 @@ def test_a_shield_that_holds_a_joint_back_is_left_to_python():
         b = python.controller.step(3.0 + 1e-3 * k, None, joints)
         assert _same_command(a, b) and _state(compiled.controller) == _state(python.controller)
     assert not any(answered[:3])
+
+
+def test_the_servo_on_a_passing_reference_is_the_shields_and_servos():
+    """Over references and arm states inside, near and beyond the limits, moving fast, NaN:
+    the compiled servo answers exactly where the shield's own first test passes (its
+    ``_passes``; where that fails, shape() looks closer, in Python) and the torque is
+    finite, with the Python's torque, and leaves the shield as shape() does."""
+    compiled, python = _rigs()
+    a, b = compiled.controller, python.controller
+    robot, rng = a.robot, np.random.default_rng(4)
+    low, high = robot.q_min, robot.q_max
+    answered = 0
+    for k in range(3000):
+        q_ref = rng.uniform(low - 0.1, high + 0.1)
+        qd_ref = rng.normal(scale=[0.5, 2.0, 8.0][k % 3], size=4)
+        q = np.clip(q_ref + rng.normal(scale=0.02, size=4), low - 0.05, high + 0.05)
+        qd = qd_ref + rng.normal(scale=0.5, size=4)
+        tau_ff = rng.normal(scale=100.0, size=4)
+        if k % 97 == 5:
+            (q_ref, qd_ref, q, qd, tau_ff)[k % 5][k % 4] = math.nan
+        ref = Reference(q_ref, qd_ref, np.zeros(4))
+        for controller in (a, b):
+            controller.shield.reset()
+        tau = a._servo_passing(ref, tau_ff, q, qd)
+        first_test = b.shield._passes(ref, q, qd)
+        shaped_ref, shaped = b.shield.shape(ref, q, qd)
+        expected = b.servo.torque(tau_ff, q_ref, qd_ref, q, qd)
+        assert (tau is not None) == (first_test and np.all(np.isfinite(expected))), k
+        if tau is not None:
+            answered += 1
+            assert shaped_ref is ref and not shaped, k
+            assert np.array_equal(tau, expected) and tau.dtype == expected.dtype, k
+            assert _state(a) == _state(b), k
+    assert 300 < answered < 2700
