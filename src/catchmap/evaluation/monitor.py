@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from catchmap import linalg
 from catchmap.arm.robot import Robot
 from catchmap.control.types import BallState, Command
 from catchmap.evaluation.cage import Cage
@@ -70,24 +71,26 @@ class Monitor:
         self.longest_gap_s = 0.0
         self._t_last_hand = None
         self._t_moving = float(sim.data.time)  # rest is measured from the start on
+        # Views into the simulation's arrays, taken once: they follow every step.
+        data, index = sim.data, sim.index
+        adr, dof = index.ball_qpos, index.ball_dof
+        self._ball_p, self._ball_v = data.qpos[adr : adr + 3], data.qvel[dof : dof + 3]
+        self._catch_x = data.xpos[index.catch_body]
+        self._ball_z = (data.qpos, adr + 2, data.qvel, dof + 2, sim.ball.radius + 0.005)
 
     def before_step(self, ball: BallState | None) -> None:
         """The hand-ball state before this step, and the estimate's error of this cycle
         (None: the controller was given no ball)."""
-        sim = self.sim
         if math.isnan(self.pos_err):
-            catch = sim.index.catch_body
+            velocity = self.sim.body_velocity(self.sim.index.catch_body)
             self._rel_prev, self._rel_now = (
                 self._rel_now,
-                (
-                    sim.data.xpos[catch] - sim.ball_position(),
-                    sim.body_velocity(catch) - sim.ball_velocity(),
-                ),
+                (self._catch_x - self._ball_p, velocity - self._ball_v),
             )
         if self.estimate_errors and ball is not None and ball.valid:
             self._est_now = (
-                float(np.linalg.norm(ball.p - sim.ball_position())),
-                float(np.linalg.norm(ball.v - sim.ball_velocity())),
+                linalg.norm(ball.p - self._ball_p),
+                linalg.norm(ball.v - self._ball_v),
             )
 
     def after_step(self, t: float, command: Command, q: np.ndarray, qd: np.ndarray) -> None:
@@ -95,16 +98,20 @@ class Monitor:
         controller saw)."""
         self._tau.append(np.array(command.tau, dtype=float))
         self._q.append(np.array(q, dtype=float))
-        self._qd.append(np.array(qd, dtype=float))
-        if any(abs(x) >= REST_SPEED_RAD_S for x in self._qd[-1].tolist()):
-            self._t_moving = t
+        speeds = np.array(qd, dtype=float)
+        self._qd.append(speeds)
+        for x in speeds.tolist():
+            if abs(x) >= REST_SPEED_RAD_S:
+                self._t_moving = t
+                break
         self._events(t, command)
         if command.phase == "track":
             self._track_steps.append(len(self._tau) - 1)
             self._track_q_des.append(np.array(command.q_des, dtype=float))
         if command.catch_fraction is not None and math.isnan(self.pos_err):
             self._at_catch(command.catch_fraction)
-        self._contacts()
+        if self.sim.step_contacts or self.touched_hand:
+            self._contacts()
 
     @property
     def steps(self) -> int:
@@ -182,8 +189,8 @@ class Monitor:
         for other in sim.step_contacts:
             if other in index.hand_geoms:
                 if not self.touched_hand:
-                    self.contact_speed = float(
-                        np.linalg.norm(sim.body_velocity(index.catch_body) - sim.ball_velocity())
+                    self.contact_speed = linalg.norm(
+                        sim.body_velocity(index.catch_body) - self._ball_v
                     )
                     self.t_first_hand_s = t
                 self.touched_hand = on_hand = True
@@ -210,9 +217,8 @@ class Monitor:
         controller's hold began, or the ball on the floor."""
         if self.t_rest_s is not None and t - self._t_moving >= HOLD_AFTER_REST_S:
             return True
-        sim = self.sim
-        z, vz = sim.data.qpos[sim.index.ball_qpos + 2], sim.data.qvel[sim.index.ball_dof + 2]
-        return bool(z < sim.ball.radius + 0.005 and vz > -0.1)
+        qpos, z_adr, qvel, vz_adr, floor_z = self._ball_z
+        return bool(qpos[z_adr] < floor_z and qvel[vz_adr] > -0.1)
 
     def rested(self) -> bool:
         """The arm at measured rest (every |q̇| < REST_SPEED) for the last HOLD_AFTER_REST_S."""

@@ -93,9 +93,14 @@ class NativeStep:
         self.settings, self.contacts = s, np.zeros(MAX_CONTACTS, dtype=np.int32)
         self._tau, self._fingers = s[TAU : TAU + 4], s[FINGERS : FINGERS + 6]
         self._model, self._data = sim.model, sim.data
-        self._before, self._after = lib.cm_sim_before, lib.cm_sim_contacts
-        self._before_args = (s.ctypes.data, ddot, sim.data._address)
-        self._after_args = (s.ctypes.data, sim.data._address, self.contacts.ctypes.data)
+        self._before = functools.partial(lib.cm_sim_before, s.ctypes.data, ddot, sim.data._address)
+        self._after = functools.partial(
+            lib.cm_sim_contacts,
+            s.ctypes.data,
+            sim.data._address,
+            self.contacts.ctypes.data,
+            len(self.contacts),
+        )
 
     def throw(self, ball, drag_force: float, magnus_force: float, gust) -> None:
         """This throw's ball forces: −m k, m k_M (see ``Simulation``), and its gust (None:
@@ -109,14 +114,17 @@ class NativeStep:
     def step(self, tau_arm, q_fingers) -> list[int] | None:
         """One step (``mj_step`` raises what it raises); returns the geoms the ball touches
         after it, or None where they are more than the buffer holds (scan them then)."""
-        self._tau[:] = np.asarray(tau_arm, dtype=float).reshape(4)
+        if type(tau_arm) is np.ndarray and tau_arm.shape == (4,):
+            self._tau[:] = tau_arm  # as np.asarray(tau_arm, dtype=float) would give it
+        else:
+            self._tau[:] = np.asarray(tau_arm, dtype=float).reshape(4)
         given = q_fingers is not None
         if given:
             self._fingers[:] = q_fingers
         self.settings[FINGERS_GIVEN] = given
-        self._before(*self._before_args)
+        self._before()
         mujoco.mj_step(self._model, self._data)
-        count = self._after(*self._after_args, len(self.contacts))
+        count = self._after()
         if count == 0:
             return []
         return self.contacts[:count].tolist() if count <= len(self.contacts) else None

@@ -64,6 +64,8 @@ class Simulation:
         self._jacp = np.zeros((3, self.model.nv))
         self._arm_qpos, self._arm_dof = _span(self.index.arm_qpos), _span(self.index.arm_dof)
         self._arm_act = _span(self.index.arm_act)
+        # The arm's joints in qpos and qvel, as views taken once (they follow every step).
+        self._arm_views = self.data.qpos[self._arm_qpos], self.data.qvel[self._arm_dof]
         self._envelope = [x.tolist() for x in (self._servo_gain, self.qd_max, self.tau_max)]
         self._throw = None
         self._replay = None
@@ -198,7 +200,8 @@ class Simulation:
 
     def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Arm joint angles [rad] and velocities [rad/s], shape (4,) each."""
-        return self.data.qpos[self._arm_qpos].copy(), self.data.qvel[self._arm_dof].copy()
+        q, qd = self._arm_views
+        return q.copy(), qd.copy()
 
     def ball_position(self) -> np.ndarray:
         """Ball centre in the world frame [m], shape (3,)."""
