@@ -85,7 +85,8 @@ def test_the_contacts_are_the_python_scans_step_by_step(buffer):
     Python)."""
     compiled, python = _rigs()
     if buffer is not None:
-        compiled.sim._native.contacts = np.zeros(buffer, dtype=np.int32)
+        sim = compiled.sim
+        sim._native = native.NativeStep(sim, native.library(), native.numpy_ddot(), buffer)
     for throw in generate_throws(2, seed=17, scenario="lob"):
         mine, theirs = _contacts_per_step(compiled, throw), _contacts_per_step(python, throw)
         assert mine == theirs

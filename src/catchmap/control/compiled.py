@@ -38,7 +38,7 @@ _SIGNATURES = {
     "cm_servo_passing": (ctypes.c_int, [_P, _P, _P]),
     "cm_control_settings_size": (ctypes.c_int, []),
 }
-# The settings' layout (hold.c's enum).
+# The settings' layout (compiled.c's enum).
 HOLD_Q, KP, KD, TAU_MAX, REF_DECEL, REF_LOW, REF_HIGH = 0, 4, 8, 12, 16, 20, 24
 ARM_DECEL, ARM_LOW, ARM_HIGH, QD_MAX, FINGERS, FINGER_LOW, FINGER_HIGH = 28, 32, 36, 40, 44, 50, 56
 MAX_ANGLE, MAX_SPEED, SIZE = 62, 63, 64
@@ -60,14 +60,16 @@ class CompiledCycles:
     """The compiled cycles of one :class:`catchmap.control.direct.CatchController`.
 
     Args:
-        controller: the controller (its servo, shield, hand and guard give the settings;
-            they are constant for its life).
+        controller: the controller, a 4-joint arm's (its servo, shield, hand and guard give
+            the settings; they are constant for its life).
         lib: :func:`library`.
+
+    See :func:`compiled_cycles`, which builds one where it applies.
     """
 
     def __init__(self, controller, lib: ctypes.CDLL) -> None:
         self.controller = controller
-        shield, guard, nq = controller.shield, controller._guard, controller.robot.nq
+        shield, guard = controller.shield, controller._guard
         s = np.zeros(SIZE)
         s[KP : KP + 4], s[KD : KD + 4] = controller.servo.kp, controller.servo.kd
         s[TAU_MAX : TAU_MAX + 4] = controller.servo.tau_max
@@ -79,9 +81,7 @@ class CompiledCycles:
         s[FINGER_LOW : FINGER_LOW + 6] = guard.finger_low
         s[FINGER_HIGH : FINGER_HIGH + 6] = guard.finger_high
         s[MAX_ANGLE], s[MAX_SPEED] = MAX_JOINT_ANGLE_RAD, MAX_JOINT_SPEED_RAD_S
-        if not (nq == 4 and np.array_equal(guard._tau_low, -controller.servo.tau_max)):
-            raise ValueError("the compiled rest cycle is for a 4-joint arm, one torque limit")
-        self.settings, self._pose = s, s[HOLD_Q : HOLD_Q + 4]
+        self._settings, self._pose = s, s[HOLD_Q : HOLD_Q + 4]
         self._fingers = s[FINGERS : FINGERS + 6]
         self._in, self._out = np.zeros(20), np.zeros(10)
         buffers = (s.ctypes.data, self._in.ctypes.data, self._out.ctypes.data)
@@ -131,6 +131,18 @@ class CompiledCycles:
         )
         guard.passed(time_s, q, command)
         return command
+
+
+def compiled_cycles(controller) -> CompiledCycles | None:
+    """The controller's compiled cycles, or None where there are none: no compiler, or an
+    arm other than the 4-joint one the C is laid out for (its guard clipping at the
+    servo's torque limits)."""
+    lib = library()
+    if lib is None or controller.robot.nq != 4:
+        return None
+    if not np.array_equal(controller._guard._tau_low, -controller.servo.tau_max):
+        return None
+    return CompiledCycles(controller, lib)
 
 
 def _vector4(x) -> bool:

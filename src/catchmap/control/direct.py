@@ -24,8 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from catchmap.arm.robot import HAND_OPEN, Q_READY, Robot
-from catchmap.control.compiled import CompiledCycles
-from catchmap.control.compiled import library as compiled_library
+from catchmap.control.compiled import compiled_cycles
 from catchmap.control.guard import Guard
 from catchmap.control.hand import Hand
 from catchmap.control.limits import LimitShield, braking_deceleration, coupled_deceleration
@@ -175,8 +174,7 @@ class CatchController:
             config.fingers_open,
             dt_s,
         )
-        lib = compiled_library()
-        self._compiled = CompiledCycles(self, lib) if lib is not None else None
+        self._compiled = compiled_cycles(self)
         self.reset()
 
     def reset(self) -> None:

@@ -81,16 +81,23 @@ class NativeStep:
         sim: the :class:`catchmap.sim.simulation.Simulation` (its scene's indices and the
             arm's envelope; only its model and data are kept).
         lib, ddot: :func:`library` and :func:`numpy_ddot`.
+        max_contacts: the most contacts of the ball the C writes back; where it touches
+            more, the step returns None and the caller scans them itself.
+
+    The buffers the C reads and writes are bound to its calls once and private to this
+    object, which keeps them alive.
     """
 
-    def __init__(self, sim, lib, ddot: int) -> None:
+    def __init__(self, sim, lib, ddot: int, max_contacts: int = MAX_CONTACTS) -> None:
         index, s = sim.index, np.zeros(SIZE)
         s[ARM_ACT : ARM_ACT + 4] = np.asarray(index.arm_act)
         s[ARM_DOF : ARM_DOF + 4] = np.asarray(index.arm_dof)
         s[GAIN : GAIN + 4], s[QD_MAX : QD_MAX + 4], s[TAU_MAX : TAU_MAX + 4] = sim._envelope
         s[FINGER_ACT : FINGER_ACT + 6] = np.asarray(index.finger_act)
         s[BALL_BODY], s[BALL_DOF], s[BALL_GEOM] = index.ball_body, index.ball_dof, index.ball_geom
-        self.settings, self.contacts = s, np.zeros(MAX_CONTACTS, dtype=np.int32)
+        # The buffer the C writes the ball's contacts into: bound to the call once, kept
+        # alive (and not replaceable) with this object.
+        self._settings, self._contacts = s, np.zeros(max_contacts, dtype=np.int32)
         self._tau, self._fingers = s[TAU : TAU + 4], s[FINGERS : FINGERS + 6]
         self._model, self._data = sim.model, sim.data
         self._before = functools.partial(lib.cm_sim_before, s.ctypes.data, ddot, sim.data._address)
@@ -98,14 +105,14 @@ class NativeStep:
             lib.cm_sim_contacts,
             s.ctypes.data,
             sim.data._address,
-            self.contacts.ctypes.data,
-            len(self.contacts),
+            self._contacts.ctypes.data,
+            max_contacts,
         )
 
     def throw(self, ball, drag_force: float, magnus_force: float, gust) -> None:
         """This throw's ball forces: −m k, m k_M (see ``Simulation``), and its gust (None:
         none) as ``Gust.active`` bounds it and the force ``m a`` the Python step adds."""
-        s = self.settings
+        s = self._settings
         s[DRAG], s[MAGNUS], s[LIFT] = drag_force, magnus_force, float(ball.lift_coefficient > 0)
         s[GUST : GUST + 3] = 0.0 if gust is None else ball.mass * np.asarray(gust.accel)
         s[GUST_FROM] = np.inf if gust is None else gust.t_s - 1e-9
@@ -121,13 +128,13 @@ class NativeStep:
         given = q_fingers is not None
         if given:
             self._fingers[:] = q_fingers
-        self.settings[FINGERS_GIVEN] = given
+        self._settings[FINGERS_GIVEN] = given
         self._before()
         mujoco.mj_step(self._model, self._data)
         count = self._after()
         if count == 0:
             return []
-        return self.contacts[:count].tolist() if count <= len(self.contacts) else None
+        return self._contacts[:count].tolist() if count <= len(self._contacts) else None
 
     def __reduce__(self):
         raise TypeError("a NativeStep holds its simulation's C pointers: build a new one")
