@@ -12,7 +12,7 @@ import pytest
 from catchmap.ball.scenarios import generate_throws
 from catchmap.control import compiled as compiled_control
 from catchmap.control.servo import Reference
-from catchmap.control.types import Command, JointState
+from catchmap.control.types import BallState, Command, JointState
 from catchmap.evaluation.episode import build_rig, run_throw, simulate
 
 pytestmark = pytest.mark.skipif(compiled_control.library() is None, reason="no compiled rest cycle")
@@ -54,7 +54,8 @@ def _same_command(a: Command, b: Command) -> bool:
     for field in dataclasses.fields(Command):
         x, y = getattr(a, field.name), getattr(b, field.name)
         if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
-            if not (np.array_equal(x, y, equal_nan=True) and x.dtype == y.dtype):
+            # bit for bit: signed zeros and NaNs too
+            if not (x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()):
                 return False
         elif x != y:
             return False
@@ -201,3 +202,49 @@ def test_the_servo_on_a_passing_reference_is_the_shields_and_servos():
             assert np.array_equal(tau, expected) and tau.dtype == expected.dtype, k
             assert _state(a) == _state(b), k
     assert 300 < answered < 2700
+
+
+class _FailingSensor:
+    valid = True
+
+    @property
+    def t_s(self):
+        raise RuntimeError("sensor read failed")
+
+
+def test_odd_balls_and_signed_zeros_at_rest_are_the_python_cycles():
+    """At rest the ball is not read, so a ball the guard would refuse changes nothing; a
+    finger target of -0.0 at a limit of +0.0 is clipped as NumPy clips it (to +0.0)."""
+    compiled, python = _rigs()
+    q_rest, _ = _at_rest(compiled)
+    _at_rest(python)
+    answered = _counting(compiled.controller)
+    balls = [
+        None,
+        BallState(10**400, np.zeros(3), np.zeros(3), np.zeros(3)),
+        BallState(0.0, [10**400, 0, 0], np.zeros(3), np.zeros(3)),
+        _FailingSensor(),
+    ]
+    for k, ball in enumerate(balls):
+        for rig in (compiled, python):
+            rig.controller.hand._target[0] = -0.0 if k % 2 else 0.0
+        joints = JointState(q_rest.copy(), np.zeros(4))
+        a = compiled.controller.step(4.0 + 1e-3 * k, ball, joints)
+        b = python.controller.step(4.0 + 1e-3 * k, ball, joints)
+        assert _same_command(a, b) and _state(compiled.controller) == _state(python.controller)
+        assert np.signbit(a.q_fingers[0]) == np.signbit(b.q_fingers[0]), k
+    assert all(answered)
+
+
+def test_a_pickled_controller_has_its_compiled_cycles_again():
+    import pickle
+
+    from catchmap.control.direct import CatchController
+
+    rig = build_rig(vision="ideal")
+    controller = CatchController(rig.robot, rig.controller.learned, use_fast=False)
+    copy = pickle.loads(pickle.dumps(controller))
+    assert copy._compiled is not None and copy._compiled.controller is copy
+    copy.phase = controller.phase = "hold"
+    joints = JointState(np.array(controller.q_ready), np.zeros(4))
+    assert _same_command(copy.step(0.0, None, joints), controller.step(0.0, None, joints))

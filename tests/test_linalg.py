@@ -64,3 +64,13 @@ def test_norm_as_numpy():
             assert _same(linalg.norm(x), np.linalg.norm(x))
     assert linalg.norm([3, 4]) == 5.0
     assert linalg.norm(np.ones((2, 2))) == np.linalg.norm(np.ones((2, 2)))
+
+
+def test_norm_of_a_strided_vector_as_numpy():
+    # NumPy copies a strided vector before its dot product; the dot of the view rounds
+    # otherwise (found in review: 1 in 5 such vectors differed in the last bit).
+    rng = np.random.default_rng(9)
+    for _ in range(2000):
+        x = rng.normal(size=int(rng.integers(2, 40))) * 10.0 ** rng.uniform(-3, 3)
+        for view in (x[::2], x[::3], x[::-1], x[1:]):
+            assert linalg.norm(view) == float(np.linalg.norm(view))

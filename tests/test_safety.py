@@ -181,3 +181,31 @@ def test_state_at_refuses_what_it_cannot_answer(states):
     assert not estimator.state_at(t + 10.0).valid, "too far ahead"
     assert not estimator.state_at(float("nan")).valid
     assert estimator.update(float("nan"), states.p[0]) is False
+
+
+class _FailingSensor:
+    """A ball state whose fields raise when read (a sensor driver that fails)."""
+
+    valid = True
+
+    @property
+    def t_s(self):
+        raise RuntimeError("sensor read failed")
+
+
+@pytest.mark.parametrize(
+    "ball",
+    [
+        BallState(10**400, np.zeros(3), np.zeros(3), np.zeros(3)),
+        BallState(0.0, [10**400, 0, 0], np.zeros(3), np.zeros(3)),
+        _FailingSensor(),
+    ],
+    ids=["time beyond a float", "position beyond a float", "failing sensor"],
+)
+def test_fields_that_cannot_be_floats_are_no_measurement(ball):
+    controller = CatchController(ROBOT, load_default_mapping(ROBOT))
+    for k in range(3):
+        command = controller.step(k * 1e-3, ball, JointState(Q_READY.copy(), np.zeros(4)))
+        assert command.phase == "wait" and not command.failure
+    command = controller.step(10**400, None, JointState(Q_READY.copy(), np.zeros(4)))
+    assert command.phase == "wait" and np.all(np.isfinite(command.tau))

@@ -109,3 +109,35 @@ def test_hand_geoms_are_the_hand_bodies_geoms():
     expected = {g for g in range(model.ngeom) if model.geom_bodyid[g] in index.hand_bodies}
     assert index.hand_geoms == expected and len(expected) >= 7
     assert not {index.ball_geom, index.floor_geom} & index.hand_geoms
+
+
+def test_a_copied_simulation_reads_its_own_state():
+    """The arm's state comes from views into the data: a copy takes them from its own."""
+    import copy
+    import pickle
+
+    sim = Simulation()
+    sim._native = None  # the compiled step holds C pointers and is not copied
+    sim.reset()
+    for other in (copy.deepcopy(sim), pickle.loads(pickle.dumps(sim))):
+        for _ in range(50):
+            other.step(np.array([20.0, -30.0, 5.0, 10.0]))
+        q, qd = other.arm_state()
+        assert np.array_equal(q, other.data.qpos[other.index.arm_qpos])
+        assert np.array_equal(qd, other.data.qvel[other.index.arm_dof])
+        assert not np.array_equal(q, sim.arm_state()[0])
+
+
+def test_a_copied_monitor_reads_its_own_simulation():
+    import copy
+
+    from catchmap.evaluation.monitor import Monitor
+
+    sim = Simulation()
+    sim._native = None
+    sim.reset()
+    monitor = Monitor(sim, Robot(), estimate_errors=False)
+    other = copy.deepcopy(monitor)
+    assert np.shares_memory(other._ball_p, other.sim.data.qpos)
+    assert not np.shares_memory(other._ball_p, sim.data.qpos)
+    assert other.cage._views is None or other.cage._views[0] is other.sim.data

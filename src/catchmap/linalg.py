@@ -74,6 +74,6 @@ def cond(x: np.ndarray) -> float:
 
 def norm(x: np.ndarray) -> float:
     """``float(np.linalg.norm(x))`` for a vector, shape (n,)."""
-    if type(x) is np.ndarray and x.dtype == _FLOAT and x.ndim == 1:
-        return math.sqrt(x.dot(x))
+    if type(x) is np.ndarray and x.dtype == _FLOAT and x.ndim == 1 and x.flags.c_contiguous:
+        return math.sqrt(x.dot(x))  # NumPy's: sqrt(x.dot(x)) on x (a copy, if strided)
     return float(np.linalg.norm(x))

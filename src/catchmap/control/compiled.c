@@ -52,11 +52,12 @@ static int safe(double x, double v, double decel, double low, double high)
     return low <= x && x <= high && low <= stopped_at && stopped_at <= high;
 }
 
-/* np.minimum(np.maximum(x, low), high) for finite x. */
+/* np.minimum(np.maximum(x, low), high) for finite x and bounds; at a tie NumPy's maximum
+ * and minimum return their second argument (np.maximum(-0.0, 0.0) is +0.0). */
 static double clip(double x, double low, double high)
 {
-    x = x >= low ? x : low;
-    return x <= high ? x : high;
+    x = x > low ? x : low;
+    return x < high ? x : high;
 }
 
 /* The servo's torque, clipped to the limits as Servo.torque clips it; 0 if not finite. */

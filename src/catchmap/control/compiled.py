@@ -51,7 +51,10 @@ def library() -> ctypes.CDLL | None:
     ``CATCHMAP_NATIVE_CONTROL=0``)."""
     if os.environ.get("CATCHMAP_NATIVE_CONTROL", "1") == "0":
         return None
-    text = resources.files("catchmap.control").joinpath("compiled.c").read_text()
+    try:
+        text = resources.files("catchmap.control").joinpath("compiled.c").read_text()
+    except OSError:  # an install without its C source: the Python
+        return None
     lib = load_compiled("catchmap_control", text, _SIGNATURES, FLAGS)
     return lib if lib is not None and lib.cm_control_settings_size() == SIZE else None
 
@@ -117,7 +120,6 @@ class CompiledCycles:
         if not self._hold():
             return None
         zero = np.zeros(4)
-        shield.passed(Reference(c._hold_q, zero, zero))
         out = self._out
         command = Command(
             out[:4].copy(),
@@ -130,6 +132,7 @@ class CompiledCycles:
             c.failure,
         )
         guard.passed(time_s, q, command)
+        shield.passed(Reference(c._hold_q, zero, zero))
         return command
 
 

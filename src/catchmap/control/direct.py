@@ -177,6 +177,13 @@ class CatchController:
         self._compiled = compiled_cycles(self)
         self.reset()
 
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_compiled": None}  # C buffers: built again for the copy
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._compiled = compiled_cycles(self)
+
     def reset(self) -> None:
         """Back to waiting, before a new throw."""
         self.phase = "wait"

@@ -35,7 +35,7 @@ def _bounded(x, n: int, bound: float) -> np.ndarray | None:
     else:
         try:
             values = np.asarray(x, dtype=float).reshape(n)
-        except (TypeError, ValueError, AttributeError):
+        except Exception:  # not n floats (an int beyond a float overflows)
             return None
     return values if _within(values.tolist(), bound) else None
 
@@ -52,14 +52,17 @@ def _finite(x: np.ndarray) -> bool:
 
 def sane_ball(ball: BallState | None) -> BallState | None:
     """The ball state if it is a valid, finite, physical measurement, else None."""
-    if ball is None or not getattr(ball, "valid", False):
+    try:
+        if ball is None or not getattr(ball, "valid", False):
+            return None
+    except Exception:  # a validity that cannot be read
         return None
     try:
         t = float(ball.t_s)
         p = _bounded(ball.p, 3, MAX_BALL_POSITION_M)
         v = _bounded(ball.v, 3, MAX_BALL_SPEED_MPS)
         a = _bounded(ball.a, 3, MAX_BALL_ACCEL_MPS2)
-    except (TypeError, ValueError, AttributeError):
+    except Exception:  # fields that cannot be read as floats (overflow, a failing sensor)
         return None
     if p is None or v is None or a is None or not math.isfinite(t):
         return None
@@ -142,7 +145,7 @@ class Guard:
     def _time(self, time_s) -> float:
         try:
             t = float(time_s)
-        except (TypeError, ValueError):
+        except Exception:  # not a number, or beyond a float (OverflowError)
             t = float("nan")
         if self._t_last is not None and not (math.isfinite(t) and t > self._t_last):
             t = self._t_last + self.dt_s

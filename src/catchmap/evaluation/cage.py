@@ -41,6 +41,9 @@ class Cage:
         self._finger_qpos = np.array([model.joint(n).qposadr[0] for n in FINGER_JOINTS])
         self._views = None
 
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_views": None}  # taken again from the copy's data
+
     def ball_in_palm_frame(self, sim) -> np.ndarray:
         """The ball's centre in the palm frame [m], shape (3,)."""
         if self._views is None or self._views[0] is not sim.data:

@@ -71,12 +71,24 @@ class Monitor:
         self.longest_gap_s = 0.0
         self._t_last_hand = None
         self._t_moving = float(sim.data.time)  # rest is measured from the start on
-        # Views into the simulation's arrays, taken once: they follow every step.
+        self._take_views()
+
+    def _take_views(self) -> None:
+        """Views into the simulation's arrays, taken once: they follow every step."""
+        sim = self.sim
         data, index = sim.data, sim.index
         adr, dof = index.ball_qpos, index.ball_dof
         self._ball_p, self._ball_v = data.qpos[adr : adr + 3], data.qvel[dof : dof + 3]
         self._catch_x = data.xpos[index.catch_body]
         self._ball_z = (data.qpos, adr + 2, data.qvel, dof + 2, sim.ball.radius + 0.005)
+
+    def __getstate__(self) -> dict:
+        views = ("_ball_p", "_ball_v", "_catch_x", "_ball_z")
+        return {k: v for k, v in self.__dict__.items() if k not in views}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._take_views()  # from the copy's simulation
 
     def before_step(self, ball: BallState | None) -> None:
         """The hand-ball state before this step, and the estimate's error of this cycle

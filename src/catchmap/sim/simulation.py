@@ -64,8 +64,7 @@ class Simulation:
         self._jacp = np.zeros((3, self.model.nv))
         self._arm_qpos, self._arm_dof = _span(self.index.arm_qpos), _span(self.index.arm_dof)
         self._arm_act = _span(self.index.arm_act)
-        # The arm's joints in qpos and qvel, as views taken once (they follow every step).
-        self._arm_views = self.data.qpos[self._arm_qpos], self.data.qvel[self._arm_dof]
+        self._arm_views = self._views()
         self._envelope = [x.tolist() for x in (self._servo_gain, self.qd_max, self.tau_max)]
         self._throw = None
         self._replay = None
@@ -200,8 +199,25 @@ class Simulation:
 
     def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Arm joint angles [rad] and velocities [rad/s], shape (4,) each."""
+        if self._arm_views is None:
+            return self.data.qpos[self._arm_qpos].copy(), self.data.qvel[self._arm_dof].copy()
         q, qd = self._arm_views
         return q.copy(), qd.copy()
+
+    def _views(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The arm's joints in qpos and qvel as views (they follow every step), where the
+        joints are consecutive (else indexing gathers a copy: None)."""
+        if isinstance(self._arm_qpos, slice) and isinstance(self._arm_dof, slice):
+            return self.data.qpos[self._arm_qpos], self.data.qvel[self._arm_dof]
+        return None
+
+    def __getstate__(self) -> dict:
+        # Views would be copied as arrays of their own: taken again from the copy's data.
+        return {**self.__dict__, "_arm_views": None}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._arm_views = self._views()
 
     def ball_position(self) -> np.ndarray:
         """Ball centre in the world frame [m], shape (3,)."""
