@@ -191,7 +191,7 @@ def test_the_servo_on_a_passing_reference_is_the_shields_and_servos():
         ref = Reference(q_ref, qd_ref, np.zeros(4))
         for controller in (a, b):
             controller.shield.reset()
-        tau = a._servo_passing(ref, tau_ff, q, qd)
+        tau = a._compiled.servo(ref, tau_ff, q, qd)
         first_test = b.shield._passes(ref, q, qd)
         shaped_ref, shaped = b.shield.shape(ref, q, qd)
         expected = b.servo.torque(tau_ff, q_ref, qd_ref, q, qd)

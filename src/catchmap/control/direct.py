@@ -369,19 +369,21 @@ class CatchController:
 
     def _track_command(self, q, qd) -> _Output:
         q_d, qd_d, tau_d = self._last
-        ref = Reference(q_d, qd_d, self._qdd_des)
-        tau = self._servo_passing(ref, tau_d, q, qd)
-        if tau is None:
-            ref, shaped = self.shield.shape(ref, q, qd)
-            if shaped:
-                tau_d = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
-            tau = self.servo.torque(tau_d, ref.q, ref.qd, q, qd)
+        ref, tau = self._shielded_torque(Reference(q_d, qd_d, self._qdd_des), tau_d, q, qd)
         return tau, self.hand.targets(), ref.q, ref.qd
 
-    def _servo_passing(self, ref: Reference, tau_ff, q, qd) -> np.ndarray | None:
-        """The servo's torque on a reference the shield passes unchanged, compiled (the
-        shield records it); None where the shield must shape it, or nothing is compiled."""
-        return None if self._compiled is None else self._compiled.servo(ref, tau_ff, q, qd)
+    def _shielded_torque(self, ref: Reference, tau_ff, q, qd) -> tuple[Reference, np.ndarray]:
+        """The reference the limit shield lets through and the servo's torque on it, with
+        ``tau_ff`` [N m] as the feed-forward where the shield passes ``ref`` unchanged (then
+        compiled, where it is) and the shaped reference's inverse dynamics where it shapes
+        it."""
+        tau = None if self._compiled is None else self._compiled.servo(ref, tau_ff, q, qd)
+        if tau is not None:
+            return ref, tau
+        ref, shaped = self.shield.shape(ref, q, qd)
+        if shaped:
+            tau_ff = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
+        return ref, self.servo.torque(tau_ff, ref.q, ref.qd, q, qd)
 
     # --- after the catch -----------------------------------------------------------------
 
@@ -422,24 +424,15 @@ class CatchController:
     def _reference_command(self, time_s, ref: Reference, q, qd) -> _Output:
         """Computed torque on a phase's reference; at the phase's end, rest begins."""
         tau_ff = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
-        tau = self._servo_passing(ref, tau_ff, q, qd)
-        if tau is None:
-            ref, shaped = self.shield.shape(ref, q, qd)
-            if shaped:
-                tau_ff = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
-            tau = self.servo.torque(tau_ff, ref.q, ref.qd, q, qd)
+        ref, tau = self._shielded_torque(ref, tau_ff, q, qd)
         if self._phase_object.finished:
             self.phase, self.t_rest_s, self._hold_q = "hold", time_s, ref.q
         return tau, self.hand.targets(), ref.q, ref.qd
 
     def _hold(self, q, qd) -> _Output:
         zero = np.zeros(self.robot.nq)
-        ref, shaped = self.shield.shape(Reference(self._hold_q, zero, zero), q, qd)
-        if shaped:
-            tau_ff = self.robot.inverse_dynamics(ref.q, ref.qd, ref.qdd)
-        else:
-            tau_ff = self.robot.gravity(q)
-        tau = self.servo.torque(tau_ff, ref.q, ref.qd, q, qd)
+        rest = Reference(self._hold_q, zero, zero)
+        ref, tau = self._shielded_torque(rest, self.robot.gravity(q), q, qd)
         return tau, self.hand.targets(), ref.q.copy(), ref.qd
 
     def _fail(self, q, qd, why: str) -> None:
