@@ -3,8 +3,8 @@
 Two pieces of :class:`catchmap.control.direct.CatchController`'s cycle run in C:
 
 - :meth:`CompiledCycles.servo`: the servo on a reference the limit shield passes unchanged
-  (every tracking cycle that is not braking at a limit): the shield's test and the
-  computed-torque + PD law in one call.
+  (tracking, following, braking, resting: every cycle whose reference it lets through): its
+  first test and the computed-torque + PD law in one call.
 - :meth:`CompiledCycles.hold`: a whole cycle at rest, most of a caught throw's cycles (the
   arm holds the ball half a second at measured rest before the throw ends), where it is only
   gravity compensation plus PD on the rest pose: the guard has not faulted, the joint state
