@@ -1,8 +1,9 @@
 """Small dense linear algebra on the 1 kHz path: ``np.linalg.solve`` and ``np.linalg.cond``
 for one float matrix, the very LAPACK calls NumPy makes, without its per-call checks.
 
-``np.linalg.solve`` spends ~10 µs on a 3x3 system, most of it on inspecting its arguments
-(stacks, dtypes, wrappers); the LAPACK ``gesv`` it ends in takes ~1.5 µs. :func:`solve`
+``np.linalg.solve`` spends ~5.5 µs on a 3x3 system, most of it on inspecting its arguments
+(stacks, dtypes, wrappers) and on its error state; the gufunc it ends in takes ~1.4 µs
+(~3.9 µs with that error state, as :func:`solve` calls it). :func:`solve`
 calls the same gufunc with the same signature and floating-point error handling, so the
 result is the same array bit for bit and a singular matrix raises the same
 ``LinAlgError``; anything but a float64 square matrix and vector goes to NumPy itself.

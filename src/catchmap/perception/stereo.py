@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from catchmap import linalg
 from catchmap.ball.params import DEFAULT_BALL
 from catchmap.errors import InvalidParameter
 from catchmap.perception import native
@@ -244,7 +245,7 @@ class StereoVision:
         import mujoco
 
         direction = p - cam.c
-        distance = math.sqrt(direction.dot(direction))  # np.linalg.norm's own sum
+        distance = linalg.norm(direction)
         geom = self._ray_geom
         hit = mujoco.mj_ray(
             self.sim.model, self.sim.data, cam.c, direction / distance, None, 1, -1, geom

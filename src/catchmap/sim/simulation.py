@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 
+from catchmap import linalg
 from catchmap.arm.profiles import get_profile
 from catchmap.arm.robot import HAND_OPEN, Q_READY
 from catchmap.ball.params import DEFAULT_BALL, BallParams
@@ -178,9 +177,9 @@ class Simulation:
         self._turn_if_due(t)
         v = self.ball_velocity()
         ball = self.ball
-        # |v| as np.linalg.norm computes it (sqrt of the dot product), without its dispatch;
-        # −m k and m k_M as _set_ball formed them (the same products, in the same order).
-        force = self._drag_force * math.sqrt(v.dot(v)) * v
+        # |v| as np.linalg.norm computes it (catchmap.linalg); −m k and m k_M as _set_ball
+        # formed them (the same products, in the same order).
+        force = self._drag_force * linalg.norm(v) * v
         if ball.lift_coefficient > 0:
             w = self.data.qvel[dof + 3 : dof + 6]
             force += self._magnus_force * _cross(w, v)
