@@ -39,11 +39,12 @@ def _counting(controller, name: str = "hold") -> list:
 
 
 def _recording(controller) -> list:
+    """The commands of every cycle, each with the state the cycle left."""
     commands, step = [], controller.step
 
     def recorded(*args):
         command = step(*args)
-        commands.append(command)
+        commands.append((command, _state(controller)))
         return command
 
     controller.step = recorded
@@ -63,9 +64,10 @@ def _same_command(a: Command, b: Command) -> bool:
 
 
 def _state(controller) -> tuple:
-    """What a cycle leaves behind in the controller, its guard and its shield."""
-    guard, shield = controller._guard, controller.shield
-    last = shield._last
+    """What a cycle leaves behind in the controller, its guard, its shield, its hand and its
+    mapping's warm start."""
+    guard, shield, hand = controller._guard, controller.shield, controller.hand
+    last, track = shield._last, controller._last
     return (
         controller.phase,
         controller.failure,
@@ -76,7 +78,17 @@ def _state(controller) -> tuple:
         shield.engaged.tolist(),
         shield.stopping,
         shield._braking.tolist(),
-        controller.hand.settled,
+        hand.settled,
+        hand.t_close_s,
+        hand._target.tolist(),
+        hand._goal.tolist(),
+        controller._s_prev,
+        controller._t_ball,
+        controller.t_catch_s,
+        controller._qdd_des.tolist(),
+        None if track is None else [x.tolist() for x in track],
+        controller.fast.q_map.tolist(),
+        controller._premapped,
     )
 
 
@@ -85,17 +97,21 @@ def test_closed_loop_throws_are_the_python_cycles_bit_for_bit(family):
     compiled, python = _rigs()
     answered = _counting(compiled.controller)
     servo_answered = _counting(compiled.controller, "servo")
+    track_answered = _counting(compiled.controller, "track")
     for throw in generate_throws(3, seed=23, scenario=family):
         commands = _recording(compiled.controller), _recording(python.controller)
         records = [repr(dataclasses.asdict(run_throw(throw, rig))) for rig in (compiled, python)]
         assert records[0] == records[1]
         assert len(commands[0]) == len(commands[1])
-        assert all(_same_command(a, b) for a, b in zip(*commands, strict=True))
+        for (a, state_a), (b, state_b) in zip(*commands, strict=True):
+            assert _same_command(a, b) and state_a == state_b
         for rig in (compiled, python):
             del rig.controller.step  # the recording wrapper
     if family in ("paper", "deflect"):  # caught: most cycles at rest
         assert sum(answered) > 500
-    assert sum(servo_answered) > 100  # tracking, following, braking
+    assert sum(servo_answered) > 50  # following, braking (tracking's own: in track)
+    # Late throws are seen briefly (and often declined); at the catch the Python runs.
+    assert sum(track_answered) > (50 if family == "late" else 300) and not all(track_answered)
 
 
 def _at_rest(rig):
@@ -248,3 +264,96 @@ def test_a_pickled_controller_has_its_compiled_cycles_again():
     copy.phase = controller.phase = "hold"
     joints = JointState(np.array(controller.q_ready), np.zeros(4))
     assert _same_command(copy.step(0.0, None, joints), controller.step(0.0, None, joints))
+
+
+def _tracked_inputs(rig, throw) -> list:
+    """(phase, t, ball, joints) of every cycle of a throw: the controller's phase as the cycle
+    began, and what it was given."""
+    inputs, controller = [], rig.controller
+    step = controller.step
+
+    def recorded(t, ball, joints):
+        inputs.append((controller.phase, t, ball, JointState(joints.q.copy(), joints.qd.copy())))
+        return step(t, ball, joints)
+
+    controller.step = recorded
+    simulate(rig, throw)
+    del controller.step
+    return inputs
+
+
+def _odd_ball(ball: BallState, joints: JointState, robot, kind: int, rng):
+    """The ball as a sensor could send it: NaN, beyond the guard's bounds, other types, not
+    valid, none; or placed at the palm's borders, where the C leaves the test to Pinocchio."""
+    p, v, a = ball.p.copy(), ball.v.copy(), ball.a.copy()
+    if kind == 1:
+        p[rng.integers(3)] = math.nan
+    elif kind == 2:
+        v[rng.integers(3)] = [101.0, math.inf, -1e300][rng.integers(3)]
+    elif kind == 3:
+        return BallState(ball.t_s, p.tolist(), v, a)
+    elif kind == 4:
+        return BallState(ball.t_s, p, v.astype(np.float32), a)
+    elif kind == 5:
+        return BallState(ball.t_s, p, v, a, valid=False)
+    elif kind == 6:
+        return None
+    elif kind == 7:
+        return BallState([int(ball.t_s), math.nan, -math.inf][rng.integers(3)], p, v, a)
+    elif kind in (8, 9):
+        origin, axes = robot.catch_pose(joints.q)
+        out = [1e-10, -1e-10, 0.0][rng.integers(3)] if kind == 8 else -0.01
+        side = rng.uniform(0.0, 0.02) if kind == 8 else 0.03 + rng.choice([-1e-10, 1e-10])
+        p = origin + out * axes[:, 2] + side * axes[:, 0]
+    return BallState(ball.t_s, p, v, a)
+
+
+def _odd_input(t, ball, joints, robot, kind: int, rng):
+    """One cycle's inputs made odd: the ball (see _odd_ball), the joints (NaN, inf, beyond
+    the guard's bounds, a list), or the time (backwards, not a float, NaN)."""
+    if kind < 10:
+        return t, _odd_ball(ball, joints, robot, kind, rng), joints
+    if kind == 10:
+        q, qd = joints.q.copy(), joints.qd.copy()
+        (q, qd)[rng.integers(2)][rng.integers(4)] = [math.nan, math.inf, 7.0, 250.0][kind % 4]
+        return t, ball, JointState(q if rng.uniform() < 0.5 else q.tolist(), qd)
+    return [t - 5e-3, np.float64(t), math.nan][rng.integers(3)], ball, joints
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_odd_inputs_while_tracking_are_the_python_cycles(seed):
+    """A throw tracked up to a cycle, then an odd input (see _odd_input) and the throw's
+    own inputs for a few cycles more: the same commands and states as the Python's, cycle by
+    cycle, 80 times; a fifth of them with the hand disabled (an experiment without one)."""
+    compiled, python = _rigs()
+    inputs = _tracked_inputs(python, generate_throws(1, seed=40 + seed)[0])
+    tracking = [k for k, cycle in enumerate(inputs) if cycle[0] == "track"]
+    answered = _counting(compiled.controller, "track")
+    rng = np.random.default_rng(seed)
+    for trial in range(80):
+        odd_at = int(rng.choice(tracking[1:]))
+        for rig in (compiled, python):
+            rig.controller.reset()
+            rig.controller.hand.enabled = trial % 5 != 4
+        for k, (_, t, ball, joints) in enumerate(inputs[: odd_at + 4]):
+            if k == odd_at:
+                t, ball, joints = _odd_input(t, ball, joints, compiled.robot, trial % 12, rng)
+            a = compiled.controller.step(t, ball, joints)
+            b = python.controller.step(t, ball, joints)
+            assert _same_command(a, b), (trial, k)
+            assert _state(compiled.controller) == _state(python.controller), (trial, k)
+    assert any(answered) and not all(answered)
+
+
+def test_the_compiled_catch_pose_is_pinocchios():
+    """The C forward kinematics of the catch frame (the on-palm test's) against Pinocchio's,
+    within and far beyond the joint limits."""
+    rig = build_rig(vision="ideal")
+    robot, settings = rig.robot, rig.controller._compiled._settings
+    lib, pose = compiled_control.library(), np.zeros(12)
+    rng = np.random.default_rng(7)
+    for q in rng.uniform(-2 * np.pi, 2 * np.pi, size=(2000, 4)):
+        lib.cm_catch_pose(settings.ctypes.data, q.ctypes.data, pose.ctypes.data)
+        origin, axes = robot.catch_pose(q)
+        assert np.max(np.abs(pose[9:] - origin)) < 1e-14
+        assert np.max(np.abs(pose[:9] - axes.reshape(-1))) < 1e-14

@@ -26,9 +26,15 @@ from importlib import resources
 
 import numpy as np
 
-from catchmap.control.guard import MAX_JOINT_ANGLE_RAD, MAX_JOINT_SPEED_RAD_S
+from catchmap.control.guard import (
+    MAX_BALL_ACCEL_MPS2,
+    MAX_BALL_POSITION_M,
+    MAX_BALL_SPEED_MPS,
+    MAX_JOINT_ANGLE_RAD,
+    MAX_JOINT_SPEED_RAD_S,
+)
 from catchmap.control.servo import Reference
-from catchmap.control.types import Command, JointState
+from catchmap.control.types import BallState, Command, JointState
 from catchmap.native import load_compiled
 
 FLAGS = ("-O2", "-ffp-contract=off")  # no fused multiply-adds: NumPy's rounding
@@ -36,13 +42,40 @@ _P = ctypes.c_void_p
 _SIGNATURES = {
     "cm_hold": (ctypes.c_int, [_P, _P, _P]),
     "cm_servo_passing": (ctypes.c_int, [_P, _P, _P]),
+    "cm_track": (ctypes.c_int, [_P, _P, _P, _P]),
+    "cm_catch_pose": (None, [_P, _P, _P]),
     "cm_control_settings_size": (ctypes.c_int, []),
+    "cm_track_sizes": (ctypes.c_int, []),
 }
 # The settings' layout (compiled.c's enum).
 HOLD_Q, KP, KD, TAU_MAX, REF_DECEL, REF_LOW, REF_HIGH = 0, 4, 8, 12, 16, 20, 24
 ARM_DECEL, ARM_LOW, ARM_HIGH, QD_MAX, FINGERS, FINGER_LOW, FINGER_HIGH = 28, 32, 36, 40, 44, 50, 56
-MAX_ANGLE, MAX_SPEED, SIZE = 62, 63, 64
+MAX_ANGLE, MAX_SPEED, PLACEMENTS, ON_PALM, PALM_EPS, Q_ALPHA, DECLINE = (
+    62,
+    63,
+    64,
+    124,
+    125,
+    126,
+    127,
+)
+RESIDUAL, BALL_P, BALL_V, BALL_A, FINGER_STEP, CLOSE_WITHIN = 128, 129, 130, 131, 132, 133
+FINGERS_CLOSED, ELBOW_SLOT, SIZE = 134, 140, 144
+# The track cycle's inputs and outputs.
+I_P, I_V, I_A, I_T, I_Q, I_QD, I_TARGET, I_GOAL = 0, 3, 6, 9, 10, 14, 18, 24
+I_PALM_TEST, I_CAN_CLOSE, I_SETTLED, I_SIZE = 30, 31, 32, 33
+O_TAU, O_FINGERS, O_S, O_TIME_TO, O_SIZE = 0, 4, 10, 11, 12
+# How far the C forward kinematics of the catch frame may be from Pinocchio's [m]: the
+# on-palm test decides in C only farther than this from its borders (it is checked at
+# setup to be within a thousandth of it).
+PALM_EPS_M = 1e-9
 _FLOAT = np.dtype(float)
+
+
+class _Mapping(ctypes.Structure):
+    """compiled.c's struct cm_mapping: the mapping's generated cycle and its buffers."""
+
+    _fields_ = [("fn", _P), ("arg", _P), ("res", _P), ("iw", _P), ("w", _P)]
 
 
 @functools.cache
@@ -56,7 +89,9 @@ def library() -> ctypes.CDLL | None:
     except OSError:  # an install without its C source: the Python
         return None
     lib = load_compiled("catchmap_control", text, _SIGNATURES, FLAGS)
-    return lib if lib is not None and lib.cm_control_settings_size() == SIZE else None
+    if lib is None or lib.cm_control_settings_size() != SIZE:
+        return None
+    return lib if lib.cm_track_sizes() == 100 * I_SIZE + O_SIZE else None
 
 
 class CompiledCycles:
@@ -87,9 +122,16 @@ class CompiledCycles:
         self._settings, self._pose = s, s[HOLD_Q : HOLD_Q + 4]
         self._fingers = s[FINGERS : FINGERS + 6]
         self._in, self._out = np.zeros(20), np.zeros(10)
+        self._rest: Reference | None = None  # the shield's record of the rest pose
         buffers = (s.ctypes.data, self._in.ctypes.data, self._out.ctypes.data)
         self._hold = functools.partial(lib.cm_hold, *buffers)
         self._servo = functools.partial(lib.cm_servo_passing, *buffers)
+        self._track = _track_call(controller, lib, s)
+        self._track_in, self._track_out = np.zeros(I_SIZE), np.zeros(O_SIZE)
+        if self._track is not None:
+            self._track = functools.partial(
+                self._track, self._track_in.ctypes.data, self._track_out.ctypes.data
+            )
 
     def servo(self, ref: Reference, tau_ff: np.ndarray, q: np.ndarray, qd: np.ndarray):
         """The servo's torque on ``ref`` [N m], shape (4,), where the shield passes it
@@ -114,26 +156,155 @@ class CompiledCycles:
         q, qd = getattr(joints, "q", None), getattr(joints, "qd", None)
         if not (_vector4(q) and _vector4(qd)):
             return None
-        self._pose[:], self._fingers[:] = c._hold_q, hand.target
+        hold_q = c._hold_q
+        self._pose[:], self._fingers[:] = hold_q, hand._target
         inputs = self._in
         inputs[:4], inputs[4:8], inputs[8:12] = q, qd, c.robot.gravity(q)
         if not self._hold():
             return None
-        zero = np.zeros(4)
         out = self._out
         command = Command(
             out[:4].copy(),
             out[4:].copy(),
             "hold",
-            c._hold_q.copy(),
-            zero.copy(),
+            hold_q.copy(),
+            np.zeros(4),
             False,
             None,
             c.failure,
         )
         guard.passed(time_s, q, command)
-        shield.passed(Reference(c._hold_q, zero, zero))
+        rest = self._rest
+        if rest is None or rest.q is not hold_q:  # the rest pose's reference, made once
+            rest = self._rest = Reference(hold_q, np.zeros(4), np.zeros(4))
+        shield.passed(rest)
         return command
+
+    def track(self, time_s: float, ball: BallState | None, joints: JointState):
+        """This tracking cycle's command, or None where the Python cycle must run it (with
+        the mapping's cycle already run where ``controller._premapped`` says so)."""
+        c = self.controller
+        guard, hand = c._guard, c.hand
+        if self._track is None or guard.fault or True in c.shield.engaged.tolist():
+            return None
+        t_last = guard._t_last
+        if type(time_s) is not float or not (t_last is None or time_s > t_last):
+            return None  # the guard's clock would replace it (or it is NaN)
+        if type(ball) is not BallState or ball.valid is not True or type(ball.t_s) is not float:
+            return None
+        q, qd = getattr(joints, "q", None), getattr(joints, "qd", None)
+        if not (type(joints) is JointState and _vector4(q) and _vector4(qd)):
+            return None
+        p, v, a = ball.p, ball.v, ball.a
+        if not (_vector3(p) and _vector3(v) and _vector3(a)):
+            return None
+        inputs = self._track_in
+        inputs[I_P:I_V], inputs[I_V:I_A], inputs[I_A:I_T], inputs[I_T] = p, v, a, ball.t_s
+        inputs[I_Q:I_QD], inputs[I_QD:I_TARGET], inputs[I_TARGET:I_GOAL] = q, qd, hand._target
+        inputs[I_GOAL:I_PALM_TEST] = hand._goal
+        can_close = hand.t_close_s is None and hand.enabled
+        inputs[I_PALM_TEST:] = (c._s_prev is not None, can_close, hand.settled)
+        status = self._track()
+        if status != 1:
+            c._premapped = status == 2
+            return None
+        return self._tracked(time_s, q)
+
+    def _tracked(self, time_s: float, q: np.ndarray) -> Command:
+        """What the Python's tracking cycle keeps of a cycle the C ran whole (direct.py's
+        ``_mapping_cycle``, ``_track``, ``_track_command`` and the guard's checks)."""
+        c, out = self.controller, self._track_out
+        fast, hand = c.fast, c.hand
+        c._qdd_des = fast.qdd.copy()
+        c._t_ball = time_s
+        c._last = (fast.q.copy(), fast.qd.copy(), fast.tau.copy())
+        s, time_to = float(out[O_S]), float(out[O_TIME_TO])
+        if time_to == time_to:  # s rises: the hand closes where the catch is due
+            hand.close_if_due(time_s, time_to)
+        c._s_prev = s
+        hand.targets()  # the step the C took on the hand's targets
+        q_d, qd_d = c._last[0], c._last[1]
+        c.shield.passed(Reference(q_d, qd_d, c._qdd_des))
+        command = Command(
+            out[O_TAU:O_FINGERS].copy(),
+            out[O_FINGERS:O_S].copy(),
+            "track",
+            q_d.copy(),
+            qd_d.copy(),
+            False,
+            None,
+            c.failure,
+        )
+        c._guard.passed(time_s, q, command)
+        return command
+
+
+def _track_call(controller, lib: ctypes.CDLL, settings: np.ndarray):
+    """``cm_track`` bound to the settings and the mapping's generated cycle, its settings
+    written into ``settings``; None where the tracking cycle cannot run compiled (no
+    compiled mapping, an arm whose forward kinematics is not compiled.c's)."""
+    fast = controller.fast
+    if fast is None or fast._cycle.library is None or not _write_kinematics(controller, settings):
+        return None
+    cfg, hand, guard = controller.config, controller.hand, controller._guard
+    spec = controller.mapping.spec
+    s = settings
+    s[ON_PALM], s[PALM_EPS], s[Q_ALPHA] = cfg.on_palm_m, PALM_EPS_M, spec.q_alpha
+    s[DECLINE], s[RESIDUAL] = cfg.decline_ratio, 1e-6
+    s[BALL_P], s[BALL_V], s[BALL_A] = MAX_BALL_POSITION_M, MAX_BALL_SPEED_MPS, MAX_BALL_ACCEL_MPS2
+    s[FINGER_STEP], s[CLOSE_WITHIN] = hand.step_rad, hand.closing_time_s + hand.close_lead_s
+    s[FINGERS_CLOSED : FINGERS_CLOSED + 6], s[ELBOW_SLOT] = hand.fingers_closed, spec.elbow_slot
+    if not np.array_equal(guard.finger_low, s[FINGER_LOW : FINGER_LOW + 6]):
+        return None
+    mapping = _mapping_struct(fast._cycle)
+    call = functools.partial(lib.cm_track, settings.ctypes.data, ctypes.addressof(mapping))
+    call.keep = mapping  # the struct and its arrays live as long as the call
+    return call
+
+
+def _mapping_struct(cycle) -> _Mapping:
+    """The struct cm_mapping of a compiled CasADi function (fast.py's ``_Compiled``): its
+    entry point, pointers to its argument and result arrays, and work arrays of the sizes
+    the generated code asks for."""
+    lib = ctypes.CDLL(str(cycle.library))
+    sizes = [ctypes.c_longlong() for _ in range(4)]
+    getattr(lib, f"{cycle.name}_work")(*(ctypes.byref(x) for x in sizes))
+    n_arg, n_res, n_iw, n_w = (max(int(x.value), 1) for x in sizes)
+    arg = (_P * max(n_arg, len(cycle.args)))(*(a.ctypes.data for a in cycle.args))
+    res = (_P * max(n_res, len(cycle.results)))(*(r.ctypes.data for r in cycle.results))
+    iw, w = np.zeros(n_iw, dtype=np.int64), np.zeros(n_w)
+    entry = ctypes.cast(getattr(lib, cycle.name), _P)
+    mapping = _Mapping(
+        entry, ctypes.addressof(arg), ctypes.addressof(res), iw.ctypes.data, w.ctypes.data
+    )
+    mapping.keep = (lib, arg, res, iw, w, cycle)
+    return mapping
+
+
+def _write_kinematics(controller, settings: np.ndarray) -> bool:
+    """The catch frame's kinematic chain into the settings, where the arm is compiled.c's
+    (four revolute joints about z in series, the catch frame on the last), and the C's
+    forward kinematics within a thousandth of PALM_EPS_M of Pinocchio's on 200 poses."""
+    robot = controller.robot
+    model, frame = robot.model, robot.model.frames[robot.catch_frame]
+    if model.njoints != 5 or frame.parentJoint != 4:
+        return False
+    for j in range(1, 5):
+        if model.joints[j].shortname() != "JointModelRZ" or model.parents[j] != j - 1:
+            return False
+    placements = [model.jointPlacements[j] for j in range(1, 5)] + [frame.placement]
+    for k, m in enumerate(placements):
+        at = PLACEMENTS + 12 * k
+        settings[at : at + 9], settings[at + 9 : at + 12] = m.rotation.reshape(-1), m.translation
+    pose, lib = np.zeros(12), library()
+    rng = np.random.default_rng(0)
+    for q in rng.uniform(robot.q_min - 0.5, robot.q_max + 0.5, size=(200, 4)):
+        lib.cm_catch_pose(settings.ctypes.data, q.ctypes.data, pose.ctypes.data)
+        origin, axes = robot.catch_pose(q)
+        error = max(np.max(np.abs(pose[9:] - origin)), np.max(np.abs(pose[:9] - axes.reshape(-1))))
+        if not error <= 1e-3 * PALM_EPS_M:
+            return False
+    return True
 
 
 def compiled_cycles(controller) -> CompiledCycles | None:
@@ -150,3 +321,7 @@ def compiled_cycles(controller) -> CompiledCycles | None:
 
 def _vector4(x) -> bool:
     return type(x) is np.ndarray and x.dtype == _FLOAT and x.shape == (4,)
+
+
+def _vector3(x) -> bool:
+    return type(x) is np.ndarray and x.dtype == _FLOAT and x.shape == (3,)

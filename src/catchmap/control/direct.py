@@ -200,6 +200,7 @@ class CatchController:
         self._phase_object = None
         self._hold_q = self.q_ready.copy()
         self._t_ball = None
+        self._premapped = False  # the mapping's cycle already ran this cycle (compiled)
         self.shield.reset()
         self._guard.reset()
 
@@ -222,16 +223,22 @@ class CatchController:
         (:class:`catchmap.control.guard.Guard`): a ball state that is not finite or not
         physical is no measurement, and a joint state that is not finite (or a fault
         inside) latches gravity compensation with damping (phase ``fault``). At rest the
-        cycle runs compiled where it can (:mod:`catchmap.control.compiled`: the same command).
+        cycle, and while tracking the cycle with a ball measured, run compiled where they
+        can (:mod:`catchmap.control.compiled`: the same command).
         """
-        if self.phase == "hold" and self._compiled is not None:
+        compiled = self._compiled
+        if compiled is not None and self.phase in ("hold", "track"):
             try:
-                command = self._compiled.hold(time_s, joints)
-            except Exception:  # it changes nothing before it succeeds: the guard's cycle runs
-                command, self._compiled = None, None
+                if self.phase == "hold":
+                    command = compiled.hold(time_s, joints)
+                else:
+                    command = compiled.track(time_s, ball, joints)
+            except Exception:  # raised before its C changed anything: the guard's cycle runs
+                command, self._compiled, self._premapped = None, None, False
             if command is not None:
                 return command
         command = self._guard.step(time_s, ball, joints)
+        self._premapped = False
         if self._guard.fault:
             self.phase, self.failure = "fault", self._guard.fault
         return command
@@ -300,7 +307,10 @@ class CatchController:
         None while s does not rise), or None if it failed."""
         spec = self.mapping.spec
         if self.fast is not None:
-            self.fast.cycle(ball.p, ball.v, ball.a)
+            if self._premapped:  # the compiled tracking cycle ran it, then handed over
+                self._premapped = False
+            else:
+                self.fast.cycle(ball.p, ball.v, ball.a)
             if not self.fast.residual <= 1e-6:
                 self._fail(q, qd, f"mapping: residual {self.fast.residual:.1e} m")
                 return None

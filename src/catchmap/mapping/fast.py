@@ -21,11 +21,14 @@ from catchmap.mapping.mapping import Mapping
 
 class _Compiled:
     """A CasADi function, compiled where possible, bound to NumPy arrays for its inputs and
-    outputs through a buffer (no allocation per call)."""
+    outputs through a buffer (no allocation per call). ``args`` and ``results``: those
+    arrays, in the function's order."""
 
     def __init__(self, function: ca.Function, args, results, use_compiler: bool) -> None:
         library = compile_function(function, cycle_key(function)) if use_compiler else None
         self.compiled = library is not None
+        # The shared library and the function's name in it (None: CasADi's virtual machine).
+        self.library, self.name = library, function.name()
         if library is not None:
             function = ca.external(function.name(), str(library))
         self._function = function  # the buffer refers to it: keep it alive
