@@ -164,3 +164,37 @@ def test_within_joint_limits_as_the_array_comparison(robot):
         assert robot.within_joint_limits(q.tolist()) is expected
     assert any(robot.within_joint_limits(q) for q in poses)
     assert not all(robot.within_joint_limits(q) for q in poses)
+
+
+def test_catch_point_ik_is_newtons_method_on_catch_position(robot):
+    """solve_catch_point reads its residual from the Jacobian's forward kinematics: the same
+    q, bit for bit, as catchmap.arm.newton on catch_position and catch_jacobian (tolerance
+    0), from near and far starts, over 0 to 8 steps and two sets of joints."""
+    from catchmap.arm.newton import newton
+
+    def by_newton(p_world, q_warm, joints, iterations):
+        q = np.array(q_warm, dtype=float)
+
+        def residual(x):
+            q[joints] = x
+            return robot.catch_position(q) - p_world
+
+        def jacobian(x):
+            q[joints] = x
+            return robot.catch_jacobian(q)[:, joints]
+
+        q[joints] = newton(residual, jacobian, q[joints], 0.0, iterations)[0]
+        return q
+
+    rng = np.random.default_rng(3)
+    for k in range(3000):
+        q = rng.uniform(robot.q_min, robot.q_max)
+        p = robot.catch_position(q + rng.normal(scale=[0.3, 0.01, 0.1][k % 3], size=4))
+        joints, iterations = [[0, 1, 3], [0, 1, 2]][k % 2], [3, 8, 1, 0][k % 4]
+        outcomes = []
+        for solve in (by_newton, robot.solve_catch_point):
+            try:
+                outcomes.append(solve(p, q, joints, iterations).tobytes())
+            except np.linalg.LinAlgError as exc:  # a singular step (J3 off the line)
+                outcomes.append(str(exc))
+        assert outcomes[0] == outcomes[1], k

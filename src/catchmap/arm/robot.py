@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from catchmap.arm.newton import newton
+from catchmap import linalg
 from catchmap.arm.profiles import DEFAULT_PROFILE, get_profile
 
 URDF_PATH = Path(str(resources.files("catchmap.arm") / "models" / "wam4.urdf"))
@@ -145,16 +145,20 @@ class Robot:
         self, p_world: np.ndarray, q_warm: np.ndarray, joints: list[int], iterations: int
     ) -> np.ndarray:
         """Inverse kinematics of the catch point: ``iterations`` Newton steps on ``joints``
-        (three of them) from ``q_warm``, the others held. Returns q [rad], shape (nq,)."""
+        (three of them) from ``q_warm``, the others held. Returns q [rad], shape (nq,).
+
+        :func:`catchmap.arm.newton.newton`'s steps with a tolerance of 0, the residual read
+        from the frame placement that the Jacobian's forward kinematics leaves in
+        ``data.oMf`` (the one :meth:`catch_position` computes, bit for bit: tests)."""
         q = np.array(q_warm, dtype=float)
-
-        def residual(x):
+        model, data, frame = self.model, self.data, self.catch_frame
+        x = q[joints]
+        for _ in range(iterations):
             q[joints] = x
-            return self.catch_position(q) - p_world
-
-        def jacobian(x):
-            q[joints] = x
-            return self.catch_jacobian(q)[:, joints]
-
-        q[joints] = newton(residual, jacobian, q[joints], 0.0, iterations)[0]
+            J = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)
+            err = data.oMf[frame].translation - p_world
+            if linalg.norm(err) <= 0.0:
+                break
+            x = x - linalg.solve(J[:3, joints], err)
+        q[joints] = x
         return q
