@@ -120,6 +120,39 @@ def test_an_arm_running_ahead_of_its_reference_into_a_limit_is_stopped_from_wher
         assert not shaped and not shield.stopping
 
 
+def _stop_deceleration_on_arrays(shield, q, qd, joints=None):
+    """LimitShield.stop_deceleration's formula on arrays (as its docstring states it)."""
+    push = ROBOT.mass_matrix(q) @ (np.sign(qd) * shield.decel)
+    h = ROBOT.inverse_dynamics(q, qd, np.zeros_like(q))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = np.where(push > 0, (shield._budget + h) / push, (shield._budget - h) / -push)
+    bound = np.where(np.abs(push) > 1e-9, bound, np.inf)
+    if joints is not None:
+        bound = np.where(joints, bound, np.inf)
+    return min(max(float(np.min(bound)), shield._floor), 1.0) * shield.decel
+
+
+def test_the_shields_closer_look_on_floats_is_its_array_formula():
+    """The arm's closer look runs on floats: the same deceleration bit for bit as the array
+    formula (NaN's bits included), and the same joints at risk as LimitShield.safe, over
+    poses in and beyond the limits, fast, with NaN and inf."""
+    from catchmap.control.limits import _unsafe
+
+    shield = LimitShield(ROBOT, DECEL, 1e-3, arm_decel=coupled_deceleration(ROBOT, 0.8))
+    rng = np.random.default_rng(12)
+    for k in range(4000):
+        q = rng.uniform(ROBOT.q_min - 0.2, ROBOT.q_max + 0.2)
+        qd = rng.normal(scale=[0.3, 3.0, 10.0][k % 3], size=4)
+        if k % 13 == 0:
+            (q, qd)[k % 2][k % 4] = [np.nan, np.inf, -np.inf, 0.0][k // 13 % 4]
+        joints = None if k % 3 == 0 else rng.uniform(size=4) < 0.6
+        expected = _stop_deceleration_on_arrays(shield, q, qd, joints)
+        assert shield.stop_deceleration(q, qd, joints).tobytes() == expected.tobytes(), k
+        decel, low, high = (x.tolist() for x in (expected, shield.arm_low, shield.arm_high))
+        at_risk = _unsafe(q.tolist(), qd.tolist(), decel, low, high)
+        assert at_risk == (~shield.safe(q, qd, expected, shield.arm_low, shield.arm_high)).tolist()
+
+
 def _run(controller, ball_at, steps, joints=None):
     controller.reset()
     commands = []

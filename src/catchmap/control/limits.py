@@ -32,6 +32,7 @@ the danger lasts (``stopping``; ``stopped_for`` names the joint).
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 
@@ -140,7 +141,12 @@ class LimitShield:
     def shape(self, ref: Reference, q=None, qd=None) -> tuple[Reference, bool]:
         """The reference to track, and whether it differs from ``ref``; ``q``, ``qd``: the
         measured joints, checked too when given."""
-        if self._passes(ref, q, qd):
+        ref_passes = self._ref_passes(ref)
+        if ref_passes and (q is None or _all_safe(q.tolist(), qd.tolist(), *self._arm_limits)):
+            self.passed(ref)
+            return ref, False
+        stop = None if q is None else self._arm_stop(q, qd)
+        if ref_passes and stop is None:  # the arm can stop after a closer look: it passes
             self.passed(ref)
             return ref, False
         last = self._last
@@ -154,7 +160,6 @@ class LimitShield:
             outward = np.sign(last.q - 0.5 * (self.low + self.high))
             self.engaged &= ~(ok & (np.sign(ref.q - last.q) == -outward))
         self.engaged |= ~ok
-        stop = None if q is None else self._arm_stop(q, qd)
         if stop is not None:
             # The arm itself could not stop in time: every joint stops, from where it is.
             self.engaged[:] = True
@@ -183,27 +188,34 @@ class LimitShield:
         """Whether the reference passes unchanged: no joint held, every speed within the
         limits, the reference and the measured arm (when given) safe at the planned
         decelerations (:meth:`safe`'s test on floats; the common cycle, without arrays)."""
+        if not self._ref_passes(ref):
+            return False
+        return q is None or _all_safe(q.tolist(), qd.tolist(), *self._arm_limits)
+
+    def _ref_passes(self, ref: Reference) -> bool:
+        """:meth:`_passes` for the reference alone (no joint held, its speeds and stops)."""
         if True in self.engaged.tolist():
             return False
         ref_q, ref_qd = ref.q.tolist(), ref.qd.tolist()
         if not all(-m <= v <= m for v, m in zip(ref_qd, self._qd_max, strict=True)):
             return False
-        if not _all_safe(ref_q, ref_qd, *self._ref_limits):
-            return False
-        return q is None or _all_safe(q.tolist(), qd.tolist(), *self._arm_limits)
+        return _all_safe(ref_q, ref_qd, *self._ref_limits)
 
     def _arm_stop(self, q, qd) -> np.ndarray | None:
         """None where the measured arm can stop inside its limits; else the deceleration
-        per joint of a stop of every joint from here (:meth:`stop_deceleration`)."""
-        at_risk = ~self.safe(q, qd, self.arm_decel, self.arm_low, self.arm_high)
-        if not at_risk.any():
+        per joint of a stop of every joint from here (:meth:`stop_deceleration`). (The
+        tests of :meth:`safe`, on floats.)"""
+        decel, low, high = self._arm_limits
+        q_f, qd_f = np.asarray(q, dtype=float).tolist(), np.asarray(qd, dtype=float).tolist()
+        at_risk = _unsafe(q_f, qd_f, decel, low, high)
+        if True not in at_risk:
             return None
         here = self.stop_deceleration(q, qd, at_risk)
-        unsafe = ~self.safe(q, qd, here, self.arm_low, self.arm_high)
-        if not unsafe.any():
+        unsafe = _unsafe(q_f, qd_f, here.tolist(), low, high)
+        if True not in unsafe:
             return None
         if self.stopped_for is None:
-            self.stopped_for = int(np.argmax(unsafe))
+            self.stopped_for = unsafe.index(True)
         return here
 
     def stop_deceleration(self, q: np.ndarray, qd: np.ndarray, joints=None) -> np.ndarray:
@@ -214,14 +226,18 @@ class LimitShield:
         (``h``: gravity and the velocity terms), and at least the ``arm_decel`` guaranteed
         everywhere."""
         robot = self.robot
-        push = robot.mass_matrix(q) @ (np.sign(qd) * self.decel)
-        h = robot.inverse_dynamics(q, qd, np.zeros_like(q))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            bound = np.where(push > 0, (self._budget + h) / push, (self._budget - h) / -push)
-        bound = np.where(np.abs(push) > 1e-9, bound, np.inf)
-        if joints is not None:
-            bound = np.where(joints, bound, np.inf)
-        scale = min(max(float(np.min(bound)), self._floor), 1.0)
+        push = (robot.mass_matrix(q) @ (np.sign(qd) * self.decel)).tolist()
+        h = robot.inverse_dynamics(q, qd, np.zeros_like(q)).tolist()
+        mask = [True] * len(push) if joints is None else np.asarray(joints, dtype=bool).tolist()
+        bounds = []
+        for p, h_j, budget, must_stop in zip(push, h, self._budget.tolist(), mask, strict=True):
+            if not (must_stop and abs(p) > 1e-9):
+                bounds.append(math.inf)
+            else:
+                bounds.append((budget + h_j) / p if p > 0 else (budget - h_j) / -p)
+        nan = any(b != b for b in bounds)
+        lowest = float(np.min(bounds)) if nan else min(bounds)  # the very NaN np.min gives
+        scale = min(max(lowest, self._floor), 1.0)
         return scale * self.decel
 
     def _clipped_start(self, ref: Reference, decel=None) -> Reference:
@@ -244,6 +260,15 @@ class LimitShield:
         q1 = np.clip(q1, self.low, self.high)
         qd1 = np.where(clipped, 0.0, qd1)
         return q1, qd1, (qd1 - qd0) / dt
+
+
+def _unsafe(q: list, qd: list, decel: list, low: list, high: list) -> list[bool]:
+    """``~``:meth:`LimitShield.safe` per joint, on floats (True where anything is NaN)."""
+    unsafe = []
+    for x, v, a, lo, hi in zip(q, qd, decel, low, high, strict=True):
+        stopped_at = x + v * abs(v) / (2.0 * a)
+        unsafe.append(not (lo <= x <= hi and lo <= stopped_at <= hi))
+    return unsafe
 
 
 def _all_safe(q: list, qd: list, decel: list, low: list, high: list) -> bool:
