@@ -152,13 +152,15 @@ class Robot:
         ``data.oMf`` (the one :meth:`catch_position` computes, bit for bit: tests)."""
         q = np.array(q_warm, dtype=float)
         model, data, frame = self.model, self.data, self.catch_frame
-        x = q[joints]
+        columns = np.asarray(joints, dtype=np.intp)  # indexes as the list does, faster
+        position = data.oMf[frame].translation  # a view: each Jacobian's kinematics update it
+        x = q[columns]
         for _ in range(iterations):
-            q[joints] = x
+            q[columns] = x
             J = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)
-            err = data.oMf[frame].translation - p_world
+            err = position - p_world
             if linalg.norm(err) <= 0.0:
                 break
-            x = x - linalg.solve(J[:3, joints], err)
-        q[joints] = x
+            x = x - linalg.solve(J[:3].take(columns, axis=1), err)
+        q[columns] = x
         return q

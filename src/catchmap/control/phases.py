@@ -61,6 +61,7 @@ class FollowThrough:
 
     def __init__(self, robot: Robot, q, qd, joints, decel: float, jerk: float, dt_s: float):
         self.robot, self.joints = robot, list(joints)
+        self._columns = np.asarray(self.joints, dtype=np.intp)  # as the list indexes, faster
         self.p0 = robot.catch_position(q)
         v = robot.catch_jacobian(q) @ qd
         self.speed = float(np.linalg.norm(v))
@@ -77,9 +78,9 @@ class FollowThrough:
         ok, finished, dist, dist_d, dist_dd, _ = self._stop.advance()
         if not ok:
             return None
-        robot, joints, u = self.robot, self.joints, self.direction
+        robot, joints, u = self.robot, self._columns, self.direction
         q_ref = robot.solve_catch_point(self.p0 + u * dist[0], self.q_ref, joints, iterations=3)
-        J = robot.catch_jacobian(q_ref)[:, joints]
+        J = robot.catch_jacobian(q_ref).take(joints, axis=1)
         if linalg.cond(J) > 1e3 or not robot.within_joint_limits(q_ref):
             return None
         qd_ref = np.zeros(robot.nq)
