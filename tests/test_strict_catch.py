@@ -47,6 +47,37 @@ def test_the_cage_holds_the_centre_of_a_held_ball_only(sim):
         np.testing.assert_allclose(cage.ball_in_palm_frame(sim), where, atol=1e-9)
 
 
+def test_the_cage_on_floats_is_the_cage_on_arrays(sim):
+    """contains() decides on float sums away from the borders and by NumPy's product near
+    them: the same answer as the product everywhere, at and within a nanometre of every
+    border, in poses palm up, down and between."""
+    cage = Cage(sim.model)
+    rng = np.random.default_rng(9)
+    r, face, top = cage.base_radius_m, cage.face_z_m, cage.face_z_m + cage.finger_length_m
+    decided = 0
+    for k in range(3000):
+        pose = (PALM_UP, PALM_DOWN, rng.uniform(-1.5, 1.5, size=4))[k % 3]
+        angle, radius, z = (
+            rng.uniform(0, 2 * np.pi),
+            rng.uniform(0, 1.5 * r),
+            rng.uniform(-0.05, 0.3),
+        )
+        border = k % 4
+        offset = rng.choice([0.0, 1e-12, -1e-12, 1e-10, -1e-10, 1e-8, -1e-8])
+        if border == 1:
+            radius = r + offset
+        elif border == 2:
+            z = face + offset
+        elif border == 3:
+            z = top + offset
+        _ball_at(sim, pose, (radius * np.cos(angle), radius * np.sin(angle), z))
+        x, y, z_palm = cage.ball_in_palm_frame(sim).tolist()
+        expected = bool(np.hypot(x, y) < r and face < z_palm < face + cage.finger_length_m)
+        assert cage.contains(sim) == expected, k
+        decided += cage._clearly(sim) is not None
+    assert 1000 < decided < 3000  # the floats decide all but the nearest to a border
+
+
 def test_closed_means_the_measured_fingers_closed(sim):
     cage = Cage(sim.model)
     _ball_at(sim, PALM_UP, (0, 0, 0.06), fingers=HAND_OPEN)

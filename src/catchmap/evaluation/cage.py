@@ -10,6 +10,8 @@ between the fingers are then narrower than the ball.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from catchmap.arm.robot import FINGER_JOINTS
@@ -18,6 +20,9 @@ from catchmap.arm.robot import FINGER_JOINTS
 # link curled this far closes the top of the cage [rad].
 PROXIMAL_CLOSED_RAD = np.pi / 2 + 0.05
 DISTAL_CLOSED_RAD = 0.3
+# Nearer than this to a border of the cage, containment is decided by NumPy's own product;
+# farther, by float sums, which cannot differ from it by this much [m].
+BORDER_M = 1e-9
 
 
 class Cage:
@@ -44,21 +49,50 @@ class Cage:
     def __getstate__(self) -> dict:
         return {**self.__dict__, "_views": None}  # taken again from the copy's data
 
+    def _views_of(self, sim) -> tuple:
+        """(data, palm's rotation (9,), palm's position, ball's position): views into this
+        data's arrays, taken once (they follow every step)."""
+        if self._views is None or self._views[0] is not sim.data:
+            data, adr = sim.data, sim.index.ball_qpos
+            self._views = (
+                data,
+                data.xmat[self.palm],
+                data.xpos[self.palm],
+                data.qpos[adr : adr + 3],
+            )
+        return self._views
+
     def ball_in_palm_frame(self, sim) -> np.ndarray:
         """The ball's centre in the palm frame [m], shape (3,)."""
-        if self._views is None or self._views[0] is not sim.data:
-            # Views into this data's arrays, taken once: they follow every step.
-            data, adr = sim.data, sim.index.ball_qpos
-            R = data.xmat[self.palm].reshape(3, 3)
-            self._views = (data, R.T, data.xpos[self.palm], data.qpos[adr : adr + 3])
-        _, R_T, palm, ball = self._views
-        return R_T @ (ball - palm)
+        _, rotation, palm, ball = self._views_of(sim)
+        return rotation.reshape(3, 3).T @ (ball - palm)
 
     def contains(self, sim) -> bool:
         """Whether the ball's centre is inside the cage now."""
+        clear = self._clearly(sim)
+        if clear is not None:
+            return clear
         x, y, z = self.ball_in_palm_frame(sim).tolist()
         inside_circle = np.hypot(x, y) < self.base_radius_m
         return bool(inside_circle and self.face_z_m < z < self.face_z_m + self.finger_length_m)
+
+    def _clearly(self, sim) -> bool | None:
+        """:meth:`contains` on floats, where the ball's centre is farther than
+        ``BORDER_M`` from every border of the cage (the float sums and NumPy's product
+        differ by far less); None nearer (or NaN): :meth:`contains` decides as it is
+        written. The same answer, without NumPy's cost, on nearly every step."""
+        _, rotation, palm, ball = self._views_of(sim)
+        m = rotation.tolist()
+        (bx, by, bz), (px, py, pz) = ball.tolist(), palm.tolist()
+        dx, dy, dz = bx - px, by - py, bz - pz
+        x = m[0] * dx + m[3] * dy + m[6] * dz
+        y = m[1] * dx + m[4] * dy + m[7] * dz
+        z = m[2] * dx + m[5] * dy + m[8] * dz
+        radial = math.hypot(x, y) - self.base_radius_m
+        lower, upper = z - self.face_z_m, self.face_z_m + self.finger_length_m - z
+        if not (abs(radial) > BORDER_M and abs(lower) > BORDER_M and abs(upper) > BORDER_M):
+            return None
+        return radial < 0.0 and lower > 0.0 and upper > 0.0
 
     def closed(self, sim) -> bool:
         """Whether the fingers are closed, by their measured angles."""
