@@ -198,3 +198,18 @@ def test_catch_point_ik_is_newtons_method_on_catch_position(robot):
             except np.linalg.LinAlgError as exc:  # a singular step (J3 off the line)
                 outcomes.append(str(exc))
         assert outcomes[0] == outcomes[1], k
+
+
+def test_the_mass_matrix_is_crbas_upper_triangle_mirrored(robot):
+    """M(q) as np.triu(M) + np.triu(M, 1).T of crba's result gives it, bit for bit (signed
+    zeros and NaN too), at random poses, at zero and with NaN."""
+    rng = np.random.default_rng(8)
+    for k in range(3000):
+        q = rng.uniform(-7.0, 7.0, size=4)
+        if k % 50 == 0:
+            q[k % 4] = np.nan
+        if k % 77 == 0:
+            q[:] = 0.0
+        upper = pin.crba(robot.model, robot.data, q)
+        expected = np.triu(upper) + np.triu(upper, 1).T
+        assert robot.mass_matrix(q).tobytes() == expected.tobytes(), k

@@ -81,6 +81,7 @@ class Robot:
         self.data = self.model.createData()
         self.catch_frame = self.model.getFrameId(CATCH_FRAME)
         self.nq = self.model.nq
+        self._lower = np.tril_indices(self.nq, -1)
         self.q_min = self.model.lowerPositionLimit.copy()
         self.q_max = self.model.upperPositionLimit.copy()
         self.qd_max = np.array(self.profile.qd_max)
@@ -126,8 +127,11 @@ class Robot:
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia M(q), armature included, in [kg m²], shape (nq, nq)."""
-        M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        # np.triu(M) + np.triu(M, 1).T, crba's upper triangle mirrored, without triu's
+        # masks (15 -> 4 us): each entry plus 0.0, as those sums give it (-0.0 is +0.0).
+        M = pin.crba(self.model, self.data, q) + 0.0
+        M[self._lower] = M.T[self._lower]
+        return M
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """Gravity torque g(q) in [N m], shape (nq,)."""
