@@ -63,32 +63,49 @@ def _same_command(a: Command, b: Command) -> bool:
     return True
 
 
+def _bits(x):
+    """An array as its bytes (signed zeros and NaNs compared too); other values as they are."""
+    return x.tobytes() if isinstance(x, np.ndarray) else x
+
+
 def _state(controller) -> tuple:
-    """What a cycle leaves behind in the controller, its guard, its shield, its hand and its
-    mapping's warm start."""
-    guard, shield, hand = controller._guard, controller.shield, controller.hand
-    last, track = shield._last, controller._last
-    return (
-        controller.phase,
-        controller.failure,
-        guard.fault,
-        guard._t_last,
-        guard._q_last.tolist(),
-        None if last is None else [x.tolist() for x in (last.q, last.qd, last.qdd)],
-        shield.engaged.tolist(),
-        shield.stopping,
-        shield._braking.tolist(),
-        hand.settled,
-        hand.t_close_s,
-        hand._target.tolist(),
-        hand._goal.tolist(),
-        controller._s_prev,
-        controller._t_ball,
-        controller.t_catch_s,
-        controller._qdd_des.tolist(),
-        None if track is None else [x.tolist() for x in track],
-        controller.fast.q_map.tolist(),
-        controller._premapped,
+    """What a cycle leaves behind in the controller, its guard (its last command too), its
+    shield, its hand and its mapping's buffers, arrays bit for bit."""
+    guard, shield, hand, fast = (
+        controller._guard,
+        controller.shield,
+        controller.hand,
+        controller.fast,
+    )
+    last, track, command = shield._last, controller._last, guard._command_last
+    mapping = (fast.q, fast.qd, fast.qdd, fast.tau, fast.q_map, fast._residual, fast.qd_map)
+    return tuple(
+        _bits(x)
+        for x in (
+            controller.phase,
+            controller.failure,
+            controller._catch_fraction,
+            guard.fault,
+            guard._t_last,
+            guard._q_last,
+            None if command is None else repr([_bits(v) for v in dataclasses.astuple(command)]),
+            None if last is None else repr([_bits(x) for x in (last.q, last.qd, last.qdd)]),
+            shield.engaged,
+            shield.stopping,
+            shield.stopped_for,
+            shield._braking,
+            hand.settled,
+            hand.t_close_s,
+            hand._target,
+            hand._goal,
+            controller._s_prev,
+            controller._t_ball,
+            controller.t_catch_s,
+            controller._qdd_des,
+            None if track is None else repr([_bits(x) for x in track]),
+            repr([_bits(x) for x in mapping]),
+            controller._premapped,
+        )
     )
 
 
@@ -315,9 +332,10 @@ def _odd_input(t, ball, joints, robot, kind: int, rng):
         return t, _odd_ball(ball, joints, robot, kind, rng), joints
     if kind == 10:
         q, qd = joints.q.copy(), joints.qd.copy()
-        (q, qd)[rng.integers(2)][rng.integers(4)] = [math.nan, math.inf, 7.0, 250.0][kind % 4]
+        (q, qd)[rng.integers(2)][rng.integers(4)] = rng.choice([math.nan, math.inf, 7.0, 250.0])
         return t, ball, JointState(q if rng.uniform() < 0.5 else q.tolist(), qd)
-    return [t - 5e-3, np.float64(t), math.nan][rng.integers(3)], ball, joints
+    odd_times = [t - 5e-3, t - 1e-3, np.float64(t), math.nan, math.inf, -math.inf]
+    return odd_times[rng.integers(len(odd_times))], ball, joints
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -357,3 +375,29 @@ def test_the_compiled_catch_pose_is_pinocchios():
         origin, axes = robot.catch_pose(q)
         assert np.max(np.abs(pose[9:] - origin)) < 1e-14
         assert np.max(np.abs(pose[:9] - axes.reshape(-1))) < 1e-14
+
+
+def test_a_tracking_cycle_that_raises_after_its_c_ran_is_the_guards_fault():
+    """An exception after the compiled tracking cycle has run the mapping (here injected
+    into the guard's bookkeeping) is not answered by running the cycle again: the guard
+    latches its fault, as it does when the Python cycle raises, with the same command."""
+    compiled, python = _rigs()
+    inputs = _tracked_inputs(python, generate_throws(1, seed=44)[0])
+    at = [k for k, cycle in enumerate(inputs) if cycle[0] == "track"][20]
+    for rig in (compiled, python):
+        rig.controller.reset()
+
+    def raising(*args, **kwargs):
+        raise MemoryError("injected")
+
+    for k, (_, t, ball, joints) in enumerate(inputs[: at + 10]):
+        if k == at:
+            compiled.controller._guard.passed = raising  # in the compiled cycle's last step
+            python.controller.hand.targets = raising  # in the Python cycle's
+        a = compiled.controller.step(t, ball, joints)
+        b = python.controller.step(t, ball, joints)
+        assert _same_command(a, b), k
+        if k >= at:
+            assert a.phase == "fault" and compiled.controller.phase == "fault"
+            assert compiled.controller.failure == python.controller.failure
+            assert "MemoryError: injected" in compiled.controller.failure

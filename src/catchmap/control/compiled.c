@@ -263,10 +263,10 @@ static int finger_targets(const double *s, const double *in, int closing, double
 }
 
 /* One tracking cycle. Returns 1 where out holds its command (O_TAU, O_FINGERS) and what the
- * Python keeps of it (O_S; O_TIME_TO, NaN where s does not rise); 0 where the Python cycle must run it, nothing changed; 2 where the
- * mapping's cycle has run (its buffers hold this cycle's results) and the Python must go on
- * from there (a residual too large, a torque declined, the catch, a reference the shield
- * shapes). */
+ * Python keeps of it (O_S; O_TIME_TO, NaN where s does not rise); 0 where the Python cycle
+ * must run it, nothing changed; 2 where the mapping's cycle has run (its buffers hold this
+ * cycle's results) and the Python must go on from there (a residual too large, a torque
+ * declined, the catch, a reference the shield shapes). */
 int cm_track(const double *s, const struct cm_mapping *map, const double *in, double *out)
 {
     if (!sane_inputs(s, in))

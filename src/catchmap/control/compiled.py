@@ -1,26 +1,38 @@
-"""The direct controller's cycles compiled where they are only arithmetic (``compiled.c``).
+"""The direct controller's cycles compiled where they are the plain case (``compiled.c``).
 
-Two pieces of :class:`catchmap.control.direct.CatchController`'s cycle run in C:
+Three pieces of :class:`catchmap.control.direct.CatchController`'s cycle run in C:
 
 - :meth:`CompiledCycles.servo`: the servo on a reference the limit shield passes unchanged
-  (tracking, following, braking, resting: every cycle whose reference it lets through): its
-  first test and the computed-torque + PD law in one call.
+  (following, braking, resting, tracking without a new measurement: every cycle whose
+  reference it lets through): its first test and the computed-torque + PD law in one call.
 - :meth:`CompiledCycles.hold`: a whole cycle at rest, most of a caught throw's cycles (the
   arm holds the ball half a second at measured rest before the throw ends), where it is only
   gravity compensation plus PD on the rest pose: the guard has not faulted, the joint state
   is four floats each that the guard accepts, the shield holds no joint back and passes the
   rest pose with the measured arm able to stop inside its limits, the fingers have settled.
+- :meth:`CompiledCycles.track`: a whole tracking cycle with a ball measured: the guard's
+  checks on ball, joints and time, the on-palm test (the catch frame's pose by the C's own
+  kinematics, deciding only away from the test's borders), the mapping's generated cycle
+  called from C on :class:`catchmap.mapping.fast.FastMapping`'s own buffers, its residual,
+  the decline ratio, s still below 0, the servo where the shield passes, the hand's finger
+  step and the guard's clips.
 
-The feed-forward torque comes from Pinocchio as in the Python cycle (gravity at rest); the C
-makes the checks and the arithmetic in NumPy's order, so commands are the same bit for bit
-(tests). Where a condition fails it says so and the Python, which is the reference, runs
-instead; nothing has changed by then. ``CATCHMAP_NATIVE_CONTROL=0``: the Python always.
+Feed-forward torques come from Pinocchio (gravity at rest) or from the mapping's generated
+code as in the Python cycle; the C makes the checks and the arithmetic in NumPy's order, so
+commands and the state left behind are the same bit for bit (tests). Where a condition
+fails the C says so and the Python, which is the reference, runs instead: before anything
+has changed, or, in a tracking cycle whose mapping has run, with its results already in
+their buffers. The settings (gains, limits, the hand's timing, the mapping's constants) are
+read once: they are constant for a controller's life. ``CATCHMAP_NATIVE_CONTROL=0``: the
+Python always.
 """
 
 from __future__ import annotations
 
 import ctypes
 import functools
+import math
+import operator
 import os
 from importlib import resources
 
@@ -50,15 +62,8 @@ _SIGNATURES = {
 # The settings' layout (compiled.c's enum).
 HOLD_Q, KP, KD, TAU_MAX, REF_DECEL, REF_LOW, REF_HIGH = 0, 4, 8, 12, 16, 20, 24
 ARM_DECEL, ARM_LOW, ARM_HIGH, QD_MAX, FINGERS, FINGER_LOW, FINGER_HIGH = 28, 32, 36, 40, 44, 50, 56
-MAX_ANGLE, MAX_SPEED, PLACEMENTS, ON_PALM, PALM_EPS, Q_ALPHA, DECLINE = (
-    62,
-    63,
-    64,
-    124,
-    125,
-    126,
-    127,
-)
+MAX_ANGLE, MAX_SPEED, PLACEMENTS = 62, 63, 64
+ON_PALM, PALM_EPS, Q_ALPHA, DECLINE = 124, 125, 126, 127
 RESIDUAL, BALL_P, BALL_V, BALL_A, FINGER_STEP, CLOSE_WITHIN = 128, 129, 130, 131, 132, 133
 FINGERS_CLOSED, ELBOW_SLOT, SIZE = 134, 140, 144
 # The track cycle's inputs and outputs.
@@ -126,11 +131,16 @@ class CompiledCycles:
         buffers = (s.ctypes.data, self._in.ctypes.data, self._out.ctypes.data)
         self._hold = functools.partial(lib.cm_hold, *buffers)
         self._servo = functools.partial(lib.cm_servo_passing, *buffers)
-        self._track = _track_call(controller, lib, s)
         self._track_in, self._track_out = np.zeros(I_SIZE), np.zeros(O_SIZE)
-        if self._track is not None:
+        self._mapping = _track_settings(controller, s)  # the struct cm_track calls through
+        self._track = None
+        if self._mapping is not None:
             self._track = functools.partial(
-                self._track, self._track_in.ctypes.data, self._track_out.ctypes.data
+                lib.cm_track,
+                s.ctypes.data,
+                ctypes.addressof(self._mapping),
+                self._track_in.ctypes.data,
+                self._track_out.ctypes.data,
             )
 
     def servo(self, ref: Reference, tau_ff: np.ndarray, q: np.ndarray, qd: np.ndarray):
@@ -188,8 +198,10 @@ class CompiledCycles:
         if self._track is None or guard.fault or True in c.shield.engaged.tolist():
             return None
         t_last = guard._t_last
-        if type(time_s) is not float or not (t_last is None or time_s > t_last):
-            return None  # the guard's clock would replace it (or it is NaN)
+        if type(time_s) is not float or not (
+            math.isfinite(time_s) and (t_last is None or time_s > t_last)
+        ):
+            return None  # the guard's clock would replace it
         if type(ball) is not BallState or ball.valid is not True or type(ball.t_s) is not float:
             return None
         q, qd = getattr(joints, "q", None), getattr(joints, "qd", None)
@@ -208,7 +220,10 @@ class CompiledCycles:
         if status != 1:
             c._premapped = status == 2
             return None
-        return self._tracked(time_s, q)
+        try:
+            return self._tracked(time_s, q)
+        except Exception as exc:  # the mapping has run: the guard's fault, not a rerun
+            return guard.faulted(time_s, q, qd, exc)
 
     def _tracked(self, time_s: float, q: np.ndarray) -> Command:
         """What the Python's tracking cycle keeps of a cycle the C ran whole (direct.py's
@@ -239,27 +254,36 @@ class CompiledCycles:
         return command
 
 
-def _track_call(controller, lib: ctypes.CDLL, settings: np.ndarray):
-    """``cm_track`` bound to the settings and the mapping's generated cycle, its settings
-    written into ``settings``; None where the tracking cycle cannot run compiled (no
-    compiled mapping, an arm whose forward kinematics is not compiled.c's)."""
+def _track_settings(controller, settings: np.ndarray) -> _Mapping | None:
+    """The tracking cycle's settings written into ``settings``, and the struct through which
+    ``cm_track`` calls the mapping's generated cycle; None where the tracking cycle cannot
+    run compiled (no compiled mapping, buffers not in the order compiled.c reads them, an
+    arm whose forward kinematics is not compiled.c's)."""
+    from catchmap.control.direct import MAX_MAPPING_RESIDUAL_M
+
     fast = controller.fast
     if fast is None or fast._cycle.library is None or not _write_kinematics(controller, settings):
         return None
-    cfg, hand, guard = controller.config, controller.hand, controller._guard
-    spec = controller.mapping.spec
-    s = settings
+    order = (
+        (fast._r, fast._rd, fast._rdd, fast._alpha, fast.q_map),
+        (
+            *(fast.q, fast.qd, fast.qdd, fast.tau),
+            *(fast.q_map, fast._residual, fast.qd_map),
+        ),
+    )
+    if not all(map(_same_arrays, (fast._cycle.args, fast._cycle.results), order)):
+        return None
+    cfg, hand, spec, s = controller.config, controller.hand, controller.mapping.spec, settings
     s[ON_PALM], s[PALM_EPS], s[Q_ALPHA] = cfg.on_palm_m, PALM_EPS_M, spec.q_alpha
-    s[DECLINE], s[RESIDUAL] = cfg.decline_ratio, 1e-6
+    s[DECLINE], s[RESIDUAL] = cfg.decline_ratio, MAX_MAPPING_RESIDUAL_M
     s[BALL_P], s[BALL_V], s[BALL_A] = MAX_BALL_POSITION_M, MAX_BALL_SPEED_MPS, MAX_BALL_ACCEL_MPS2
     s[FINGER_STEP], s[CLOSE_WITHIN] = hand.step_rad, hand.closing_time_s + hand.close_lead_s
     s[FINGERS_CLOSED : FINGERS_CLOSED + 6], s[ELBOW_SLOT] = hand.fingers_closed, spec.elbow_slot
-    if not np.array_equal(guard.finger_low, s[FINGER_LOW : FINGER_LOW + 6]):
-        return None
-    mapping = _mapping_struct(fast._cycle)
-    call = functools.partial(lib.cm_track, settings.ctypes.data, ctypes.addressof(mapping))
-    call.keep = mapping  # the struct and its arrays live as long as the call
-    return call
+    return _mapping_struct(fast._cycle)
+
+
+def _same_arrays(given: list, expected: tuple) -> bool:
+    return len(given) == len(expected) and all(map(operator.is_, given, expected))
 
 
 def _mapping_struct(cycle) -> _Mapping:

@@ -36,6 +36,8 @@ from catchmap.mapping.learned import LearnedMapping
 from catchmap.mapping.mapping import Mapping
 from catchmap.mapping.start import start_correction
 
+# A mapping cycle whose l_c(q_c) misses the ball by more than this has failed [m].
+MAX_MAPPING_RESIDUAL_M = 1e-6
 # One cycle's output inside the controller: (τ, finger targets, q_d, q̇_d); the guard's
 # Command adds the phase and the events.
 _Output = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
@@ -174,7 +176,8 @@ class CatchController:
             config.fingers_open,
             dt_s,
         )
-        self._compiled = compiled_cycles(self)
+        # Compiled cycles stand in for this class's own cycle only (not a subclass's).
+        self._compiled = compiled_cycles(self) if type(self) is CatchController else None
         self.reset()
 
     def __getstate__(self) -> dict:
@@ -182,7 +185,7 @@ class CatchController:
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self._compiled = compiled_cycles(self)
+        self._compiled = compiled_cycles(self) if type(self) is CatchController else None
 
     def reset(self) -> None:
         """Back to waiting, before a new throw."""
@@ -233,9 +236,11 @@ class CatchController:
                     command = compiled.hold(time_s, joints)
                 else:
                     command = compiled.track(time_s, ball, joints)
-            except Exception:  # raised before its C changed anything: the guard's cycle runs
+            except Exception:  # raised before its C ran: nothing changed, the guard's cycle runs
                 command, self._compiled, self._premapped = None, None, False
             if command is not None:
+                if self._guard.fault:  # raised after (CompiledCycles.track): a fault
+                    self.phase, self.failure = "fault", self._guard.fault
                 return command
         command = self._guard.step(time_s, ball, joints)
         self._premapped = False
@@ -311,7 +316,7 @@ class CatchController:
                 self._premapped = False
             else:
                 self.fast.cycle(ball.p, ball.v, ball.a)
-            if not self.fast.residual <= 1e-6:
+            if not self.fast.residual <= MAX_MAPPING_RESIDUAL_M:
                 self._fail(q, qd, f"mapping: residual {self.fast.residual:.1e} m")
                 return None
             fast = self.fast

@@ -134,6 +134,15 @@ class Guard:
         self._command_last = command
         return command
 
+    def faulted(self, time_s, q: np.ndarray, qd: np.ndarray, exc: Exception) -> Command:
+        """The fault :meth:`step` latches when the controller raises, for a cycle its caller
+        ran itself (a compiled cycle that raised after it had changed the controller): the
+        safe behaviour at the measured (q, qd), which :meth:`step`'s checks accepted."""
+        t = self._time(time_s)
+        self._q_last = q
+        self.fault = f"controller raised {type(exc).__name__}: {exc}"
+        return self._safe(t, q, qd)
+
     def passed(self, time_s, q: np.ndarray, command: Command) -> None:
         """A cycle its caller ran itself after making :meth:`step`'s checks (a compiled
         cycle): the clock, the last valid pose and the last command move on as
