@@ -183,10 +183,10 @@ class CompiledCycles:
             None,
             c.failure,
         )
-        guard.passed(time_s, q, command)
         rest = self._rest
         if rest is None or rest.q is not hold_q:  # the rest pose's reference, made once
             rest = self._rest = Reference(hold_q, np.zeros(4), np.zeros(4))
+        guard.passed(time_s, q, command)  # what changes state comes last
         shield.passed(rest)
         return command
 
