@@ -108,6 +108,26 @@ def test_same_seed_same_throws(throws):
     assert not np.allclose(other[0].p_world[0], throws[0].p_world[0])
 
 
+@pytest.mark.parametrize("family", ["paper", "wide", "lob"])
+def test_a_throw_is_the_same_in_a_larger_set(family):
+    """Throw k of a seed depends only on (seed, k): the first throws of a larger set are the
+    same throws bit for bit (each throw's aim stops at its own convergence, not at the
+    slowest of the batch: wide throws differed in their last bits before)."""
+    import dataclasses
+
+    def bits(throw):
+        return [
+            x.tobytes() if isinstance(x, np.ndarray) else repr(x)
+            for x in (getattr(throw, f.name) for f in dataclasses.fields(throw))
+        ]
+
+    few, many = (
+        generate_throws(10, seed=0, scenario=family),
+        generate_throws(100, seed=0, scenario=family),
+    )
+    assert [bits(t) for t in few] == [bits(t) for t in many[:10]]
+
+
 def test_throw_arrays_are_read_only(throws):
     with pytest.raises(ValueError):
         throws[0].p_world[0, 0] = 0.0

@@ -168,31 +168,37 @@ def aim_velocity(
     theta = np.stack([np.arctan2(d[:, 1], d[:, 0]), elevation], axis=1)
     duration = 1.5 * float(np.max(horizontal / (v * np.cos(elevation)))) + 0.1
 
-    def residual(angles: np.ndarray) -> np.ndarray:
+    def residual(angles: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Where the flights of ``rows`` at ``angles`` (shape (..., len(rows), 2)) cross
+        their aim planes, less their aim points."""
         az, el = angles[..., 0], angles[..., 1]
-        vel = v[..., None] * np.stack(
+        vel = v[rows][..., None] * np.stack(
             [np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1
         )
         b = angles.shape[:-1]
-        start = np.broadcast_to(p0, (*b, 3))
-        x_plane = np.broadcast_to(pa[:, 0], b).reshape(-1)
+        start = np.broadcast_to(p0[rows], (*b, 3))
+        x_plane = np.broadcast_to(pa[rows, 0], b).reshape(-1)
         _, points = first_crossing_x(
             start.reshape(-1, 3), vel.reshape(-1, 3), duration, x_plane, ball=ball
         )
-        target = np.broadcast_to(pa[:, 1:], (*b, 2)).reshape(-1, 2)
+        target = np.broadcast_to(pa[rows, 1:], (*b, 2)).reshape(-1, 2)
         return (points[:, 1:] - target).reshape(*b, 2)
 
-    eps = 1e-6
+    # Each throw's Newton steps stop where its own residual is below tol_m, so that its
+    # aim does not depend on the other throws of the batch.
+    eps, rows = 1e-6, np.arange(len(theta))
     for _ in range(12):
-        # Evaluate the point and its two finite-difference neighbours in one batch.
-        batch = np.stack([theta, theta + [eps, 0.0], theta + [0.0, eps]])
-        r = residual(batch)
-        if np.all(np.abs(r[0]) < tol_m):
+        # Evaluate the points and their two finite-difference neighbours in one batch.
+        here = theta[rows]
+        r = residual(np.stack([here, here + [eps, 0.0], here + [0.0, eps]]), rows)
+        moving = ~np.all(np.abs(r[0]) < tol_m, axis=-1)
+        rows, here, r = rows[moving], here[moving], r[:, moving]
+        if not len(rows):
             break
         jac = np.stack([(r[1] - r[0]) / eps, (r[2] - r[0]) / eps], axis=-1)
-        theta = theta - np.linalg.solve(jac, r[0][..., None])[..., 0]
+        theta[rows] = here - np.linalg.solve(jac, r[0][..., None])[..., 0]
     else:
-        r0 = residual(theta[None])[0]
+        r0 = residual(theta[None], np.arange(len(theta)))[0]
         if not np.all(np.abs(r0) < 1e3 * tol_m):
             raise UnreachableThrow("aiming a throw did not converge; check the scenario ranges")
     az, el = theta[:, 0], theta[:, 1]
