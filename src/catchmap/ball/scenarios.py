@@ -169,8 +169,7 @@ def aim_velocity(
     duration = 1.5 * float(np.max(horizontal / (v * np.cos(elevation)))) + 0.1
 
     def residual(angles: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """Where the flights of ``rows`` at ``angles`` (shape (..., len(rows), 2)) cross
-        their aim planes, less their aim points."""
+        """Where ``rows``' flights at ``angles`` cross their aim planes, less the aim points."""
         az, el = angles[..., 0], angles[..., 1]
         vel = v[rows][..., None] * np.stack(
             [np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1
