@@ -401,3 +401,31 @@ def test_a_tracking_cycle_that_raises_after_its_c_ran_is_the_guards_fault():
             assert a.phase == "fault" and compiled.controller.phase == "fault"
             assert compiled.controller.failure == python.controller.failure
             assert "MemoryError: injected" in compiled.controller.failure
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [{"on_palm_m": 0.0}, {"hand": False}, {"close_lead_s": 0.03}, {"decline_ratio": 1.2}],
+)
+def test_the_compiled_cycles_follow_the_controllers_settings(changes):
+    """Closed-loop throws with other settings (no on-palm test, no hand, an earlier hand, a
+    lower decline ratio): the compiled cycles' commands and states are the Python's."""
+    from catchmap.control.direct import ControllerConfig
+
+    config = ControllerConfig(**changes)
+    compiled, python = (
+        build_rig(vision="ideal", config=config),
+        build_rig(vision="ideal", config=config),
+    )
+    python.controller._compiled = None
+    answered = _counting(compiled.controller, "track")
+    families = ("paper", "late", "lob")
+    for throw in [t for f in families for t in generate_throws(2, seed=29, scenario=f)]:
+        commands = _recording(compiled.controller), _recording(python.controller)
+        records = [repr(dataclasses.asdict(run_throw(throw, rig))) for rig in (compiled, python)]
+        assert records[0] == records[1]
+        for (a, state_a), (b, state_b) in zip(*commands, strict=True):
+            assert _same_command(a, b) and state_a == state_b
+        for rig in (compiled, python):
+            del rig.controller.step
+    assert sum(answered) > 50
