@@ -99,6 +99,33 @@ def load_compiled(
     return lib
 
 
+def load_packaged(
+    name: str,
+    package: str,
+    sources: tuple[str, ...],
+    switch: str,
+    signatures: dict,
+    flags: tuple[str, ...] = ("-O2",),
+    libs: tuple[str, ...] = (),
+):
+    """catchmap's own C: the files ``sources`` shipped in ``package``, joined, compiled and
+    loaded (:func:`load_compiled`); None where the environment variable ``switch`` is
+    ``0`` (the Python instead), or without a compiler.
+
+    Raises:
+        FileNotFoundError: a source is missing from the install (a broken package, not a
+            machine without a compiler: ``tests/test_project.py`` holds every C source to
+            the package data).
+    """
+    if os.environ.get(switch, "1") == "0":
+        return None
+    from importlib import resources
+
+    folder = resources.files(package)
+    text = "".join(folder.joinpath(source).read_text() for source in sources)
+    return load_compiled(name, text, signatures, flags, libs)
+
+
 def mujoco_link() -> tuple[tuple[str, ...], tuple[str, ...]] | None:
     """The compiler flags (MuJoCo's headers) and linker arguments (its library, found at
     run time too) that C calling MuJoCo's API needs, from the ``mujoco`` wheel; None where

@@ -361,17 +361,16 @@ def _fly_one(throw: Throw, n: int, dt_s: float):
 def _native():
     """The compiled ``cm_fly_one``, or None (no C compiler, or ``CATCHMAP_NATIVE_FLIGHT=0``)."""
     import ctypes
-    import os
-    from importlib import resources
 
-    from catchmap.native import load_compiled
+    from catchmap.native import load_packaged
 
-    if os.environ.get("CATCHMAP_NATIVE_FLIGHT", "1") == "0":
-        return None
-    text = resources.files("catchmap.ball").joinpath("flight.c").read_text()
     pointer, integer, real = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
     signatures = {"cm_fly_one": (None, [pointer, integer, real, integer, pointer, pointer])}
-    return load_compiled("catchmap_flight", text, signatures, ("-O2", "-ffp-contract=off"))
+    flags = ("-O2", "-ffp-contract=off")
+    source = ("flight.c",)
+    return load_packaged(
+        "catchmap_flight", "catchmap.ball", source, "CATCHMAP_NATIVE_FLIGHT", signatures, flags
+    )
 
 
 def _fly_one_python(throw: Throw, n: int, dt_s: float):

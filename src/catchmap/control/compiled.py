@@ -33,8 +33,6 @@ import ctypes
 import functools
 import math
 import operator
-import os
-from importlib import resources
 
 import numpy as np
 
@@ -47,7 +45,7 @@ from catchmap.control.guard import (
 )
 from catchmap.control.servo import Reference
 from catchmap.control.types import BallState, Command, JointState
-from catchmap.native import load_compiled
+from catchmap.native import load_packaged
 
 FLAGS = ("-O2", "-ffp-contract=off")  # no fused multiply-adds: NumPy's rounding
 _P = ctypes.c_void_p
@@ -87,13 +85,15 @@ class _Mapping(ctypes.Structure):
 def library() -> ctypes.CDLL | None:
     """``compiled.c`` compiled, or None (no compiler, its layout not this module's, or
     ``CATCHMAP_NATIVE_CONTROL=0``)."""
-    if os.environ.get("CATCHMAP_NATIVE_CONTROL", "1") == "0":
-        return None
-    try:
-        text = resources.files("catchmap.control").joinpath("compiled.c").read_text()
-    except OSError:  # an install without its C source: the Python
-        return None
-    lib = load_compiled("catchmap_control", text, _SIGNATURES, FLAGS)
+    source = ("compiled.c",)
+    lib = load_packaged(
+        "catchmap_control",
+        "catchmap.control",
+        source,
+        "CATCHMAP_NATIVE_CONTROL",
+        _SIGNATURES,
+        FLAGS,
+    )
     if lib is None or lib.cm_control_settings_size() != SIZE:
         return None
     return lib if lib.cm_track_sizes() == 100 * I_SIZE + O_SIZE else None

@@ -12,11 +12,11 @@ from __future__ import annotations
 import ctypes
 import functools
 import os
-from importlib import resources
 
-from catchmap.native import load_compiled, mujoco_link
+from catchmap.native import load_packaged, mujoco_link
 
 # -ffp-contract=off: no fused multiply-adds, so the C rounds as the reference does.
+_PACKAGE, _SWITCH = "catchmap.perception", "CATCHMAP_NATIVE_VISION"  # its sources, its switch
 FLAGS = ("-O2", "-ffp-contract=off")
 
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
@@ -93,11 +93,12 @@ def _stereo_library() -> ctypes.CDLL | None:
     if link is None or numpy_paths is None:
         return None
     (mujoco_flags, mujoco_libs), (numpy_dir, numpy_version) = link, numpy_paths
-    folder = resources.files("catchmap.perception")
-    text = "".join(folder.joinpath(f).read_text() for f in ("vision.c", "exposure.c"))
     flags = (*FLAGS, *mujoco_flags, f"-DCATCHMAP_NUMPY={numpy_version}")
     libs = (f"-L{numpy_dir}", "-lnpyrandom", *mujoco_libs)
-    return load_compiled("catchmap_stereo", text, _STEREO_SIGNATURES, flags, libs)
+    sources = ("vision.c", "exposure.c")
+    return load_packaged(
+        "catchmap_stereo", _PACKAGE, sources, _SWITCH, _STEREO_SIGNATURES, flags, libs
+    )
 
 
 def _npyrandom():
@@ -113,7 +114,4 @@ def _npyrandom():
 @functools.cache
 def library() -> ctypes.CDLL | None:
     """The compiled vision functions, or None (no compiler, or disabled)."""
-    if os.environ.get("CATCHMAP_NATIVE_VISION", "1") == "0":
-        return None
-    text = resources.files("catchmap.perception").joinpath("vision.c").read_text()
-    return load_compiled("catchmap_vision", text, _SIGNATURES, FLAGS)
+    return load_packaged("catchmap_vision", _PACKAGE, ("vision.c",), _SWITCH, _SIGNATURES, FLAGS)

@@ -15,12 +15,11 @@ import ctypes
 import functools
 import glob
 import os
-from importlib import resources
 
 import mujoco
 import numpy as np
 
-from catchmap.native import load_compiled, mujoco_link
+from catchmap.native import load_packaged, mujoco_link
 
 # -ffp-contract=off: no fused multiply-adds, so the C rounds as the Python step does.
 FLAGS = ("-O2", "-ffp-contract=off")
@@ -44,10 +43,12 @@ def library() -> ctypes.CDLL | None:
     (no compiler, no headers, its settings' layout not this module's, or
     ``CATCHMAP_NATIVE_SIM=0``)."""
     link = mujoco_link()
-    if os.environ.get("CATCHMAP_NATIVE_SIM", "1") == "0" or link is None:
+    if link is None:
         return None
-    text = resources.files("catchmap.sim").joinpath("step.c").read_text()
-    lib = load_compiled("catchmap_sim_step", text, _SIGNATURES, (*FLAGS, *link[0]))
+    flags, source = (*FLAGS, *link[0]), ("step.c",)
+    lib = load_packaged(
+        "catchmap_sim_step", "catchmap.sim", source, "CATCHMAP_NATIVE_SIM", _SIGNATURES, flags
+    )
     return lib if lib is not None and lib.cm_sim_settings_size() == SIZE else None
 
 
