@@ -146,10 +146,11 @@ class Robot:
         return bool(np.all(q >= self.q_min) and np.all(q <= self.q_max))
 
     def solve_catch_point(
-        self, p_world: np.ndarray, q_warm: np.ndarray, joints: list[int], iterations: int
+        self, p_world: np.ndarray, q_warm: np.ndarray, joints, iterations: int
     ) -> np.ndarray:
         """Inverse kinematics of the catch point: ``iterations`` Newton steps on ``joints``
-        (three of them) from ``q_warm``, the others held. Returns q [rad], shape (nq,).
+        (three indexes, a list or an array) from ``q_warm``, the others held. Returns q
+        [rad], shape (nq,).
 
         :func:`catchmap.arm.newton.newton`'s steps with a tolerance of 0, the residual read
         from the frame placement that the Jacobian's forward kinematics leaves in

@@ -51,13 +51,6 @@ class Hand:
         """Whether the targets have reached their goal pose (they no longer move)."""
         return self._settled
 
-    @property
-    def target(self) -> np.ndarray:
-        """The targets as they stand (read-only view) [rad], shape (6,)."""
-        view = self._target.view()
-        view.flags.writeable = False
-        return view
-
     def targets(self) -> np.ndarray:
         """This cycle's finger targets [rad], one step nearer the goal pose."""
         if not self._settled:
