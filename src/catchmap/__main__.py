@@ -4,20 +4,37 @@ from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 from catchmap.arm.profiles import DEFAULT_PROFILE, PROFILES
 from catchmap.errors import CatchmapError
-from catchmap.files import make_folder, write_atomic, write_json
+from catchmap.files import is_stdout, make_folder, write_atomic, write_json
 from catchmap.perception.pipeline import VISION_MODES
+
+MAX_THROWS = 1_000_000  # a campaign's generated throws; more is a study of several seeds
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its refusals in one line (``catchmap eval: error: ...``), exit 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}; see {self.prog} --help\n")
+
+
+def _path(text: str) -> Path:
+    """A path flag's value; an empty one (which would name the current folder) refused."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path names no file; give a path")
+    return Path(text)
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="catchmap",
         description="Robotic catching by a direct mapping from vision to joint commands.",
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for add in (
         _add_demo,
         _add_eval,
@@ -54,7 +71,7 @@ def _add_scenario(parser) -> None:
 
 def _add_demo(sub) -> None:
     demo = sub.add_parser("demo", help="catch a default throw in simulation, with plots")
-    demo.add_argument("--out", type=Path, default=Path("catchmap-demo"), help="output folder")
+    demo.add_argument("--out", type=_path, default=Path("catchmap-demo"), help="output folder")
     demo.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
     demo.add_argument("--seed", type=int, default=0, help="seed of the throw")
     _add_controller(demo)
@@ -76,11 +93,11 @@ def _add_eval(sub) -> None:
     ev = sub.add_parser("eval", help="Monte Carlo catching over generated or recorded throws")
     _add_throw_source(ev)
     _add_controller(ev)
-    ev.add_argument("--trace", type=Path, help="write each throw's simulated ball here (CSV)")
-    ev.add_argument("--json", type=Path, help="write the summary and every throw's record here")
+    ev.add_argument("--trace", type=_path, help="write each throw's simulated ball here (CSV)")
+    ev.add_argument("--json", type=_path, help="write the summary and every throw's record here")
     ev.add_argument(
         "--jsonl",
-        type=Path,
+        type=_path,
         help="stream each finished throw's record here as it finishes (JSON Lines), kept "
         "if the run stops; default with --json: beside it (X.json -> X.jsonl), removed "
         "once X.json is written",
@@ -107,10 +124,10 @@ def _add_compare(sub) -> None:
         help="comma-separated controller names (default: direct,direct0,predictive,predict-once)",
     )
     _add_throw_source(cmp)
-    cmp.add_argument("--json", type=Path, help="write the comparison here (JSON)")
+    cmp.add_argument("--json", type=_path, help="write the comparison here (JSON)")
     cmp.add_argument(
         "--out",
-        type=Path,
+        type=_path,
         help="folder for the table, the success plot and each controller's stream of "
         "finished throws (<controller>.jsonl, kept if the run stops)",
     )
@@ -140,15 +157,15 @@ def _add_compare(sub) -> None:
 def _add_report_flag(parser) -> None:
     parser.add_argument(
         "--report",
-        type=Path,
+        type=_path,
         help="also write an HTML report of the results here (index.html, assets/)",
     )
 
 
 def _add_report(sub) -> None:
     report = sub.add_parser("report", help="a self-contained HTML report of eval/compare --json")
-    report.add_argument("results", type=Path, help="the --json of catchmap eval or compare")
-    report.add_argument("--out", type=Path, required=True, help="the report's folder")
+    report.add_argument("results", type=_path, help="the --json of catchmap eval or compare")
+    report.add_argument("--out", type=_path, required=True, help="the report's folder")
     report.add_argument(
         "--replays", type=int, default=6, help="throws replayed, misses first (default 6)"
     )
@@ -156,13 +173,15 @@ def _add_report(sub) -> None:
 
 def _add_throw_source(parser) -> None:
     parser.add_argument("--n", type=int, help="number of generated throws (default 100)")
-    parser.add_argument("--seed", type=int, default=2, help="seed of the generated throws")
+    parser.add_argument(
+        "--seed", type=int, help="seed of the generated throws (default 2; not with --throws)"
+    )
     parser.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
     parser.add_argument(
-        "--throws", type=Path, help="throw file or folder instead of generated ones"
+        "--throws", type=_path, help="throw file or folder instead of generated ones"
     )
     _add_scenario(parser)
-    parser.add_argument("--mapping", type=Path, help="mapping file (default: the shipped one)")
+    parser.add_argument("--mapping", type=_path, help="mapping file (default: the shipped one)")
 
 
 def _add_run(parser) -> None:
@@ -202,8 +221,8 @@ def _add_camera_flags(parser) -> None:
 
 def _add_mocap(sub) -> None:
     mocap = sub.add_parser("mocap", help="real recorded throws: flights from Qualisys TSV files")
-    mocap.add_argument("paths", type=Path, nargs="+", help="Qualisys .tsv files")
-    mocap.add_argument("--out", type=Path, required=True, help="output folder")
+    mocap.add_argument("paths", type=_path, nargs="+", help="Qualisys .tsv files")
+    mocap.add_argument("--out", type=_path, required=True, help="output folder")
     mocap.add_argument(
         "--target",
         type=float,
@@ -219,37 +238,40 @@ def _add_throws(sub) -> None:
     _add_scenario(throws)
     throws.add_argument("--n", type=int, default=10, help="number of throws")
     throws.add_argument("--seed", type=int, default=0)
-    throws.add_argument("--out", type=Path, required=True, help="output folder")
+    throws.add_argument("--out", type=_path, required=True, help="output folder")
 
 
 def _add_learn(sub) -> None:
     learn = sub.add_parser("learn", help="learn the mapping's free coefficients (eq. 11)")
-    learn.add_argument("--throws", type=Path, help="throw file or folder (default: generated)")
+    learn.add_argument("--throws", type=_path, help="throw file or folder (default: generated)")
     learn.add_argument("--n", type=int, default=100, help="number of generated training throws")
     learn.add_argument("--seed", type=int, default=1, help="seed of the training throws")
     learn.add_argument("--heldout", type=int, default=200, help="held-out throws to report on")
     learn.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
     learn.add_argument("--degree", type=int, default=4, help="polynomial order N")
-    learn.add_argument("--out", type=Path, default=Path("mapping.json"), help="mapping file")
-    learn.add_argument("--json", type=Path, help="write the summary as JSON here")
+    learn.add_argument("--out", type=_path, default=Path("mapping.json"), help="mapping file")
+    learn.add_argument("--json", type=_path, help="write the summary as JSON here")
 
 
 def _add_figure2(sub) -> None:
     fig2 = sub.add_parser("figure2", help="reproduce Fig. 2: the elbow, optimized vs not")
-    fig2.add_argument("--out", type=Path, default=Path("catchmap-figures"), help="output folder")
+    fig2.add_argument("--out", type=_path, default=Path("catchmap-figures"), help="output folder")
     fig2.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
     fig2.add_argument("--seed", type=int, default=0, help="seed of the throw")
-    fig2.add_argument("--mapping", type=Path, help="mapping file (default: the shipped one)")
+    fig2.add_argument("--mapping", type=_path, help="mapping file (default: the shipped one)")
 
 
 def _add_scene(sub) -> None:
     scene = sub.add_parser("scene", help="write the MuJoCo scene as MJCF XML")
     scene.add_argument("--profile", choices=sorted(PROFILES), default=DEFAULT_PROFILE)
-    scene.add_argument("--out", type=Path, required=True, help="output .xml file")
+    scene.add_argument("--out", type=_path, required=True, help="output .xml file")
 
 
 def _demo(args: argparse.Namespace) -> None:
+    from catchmap.files import check_folder
     from catchmap.outputs.demo import run_demo
+
+    check_folder(args.out, "demo", "--out")
 
     result = run_demo(
         args.out,
@@ -261,27 +283,35 @@ def _demo(args: argparse.Namespace) -> None:
     print(result.summary())
 
 
-def _eval_throws(args: argparse.Namespace) -> list:
-    """The throws of `eval`: read from --throws, or generated by family and seed."""
+def _throw_source(args: argparse.Namespace) -> None:
+    """Check the flags that choose the throws, before any work: --scenario, --n and
+    --seed mean nothing with --throws; --n is bounded; the default seed set (2)."""
     if args.throws is not None:
-        for flag, value in (("--scenario", args.scenario), ("--n", args.n)):
+        for flag, value in (("--scenario", args.scenario), ("--n", args.n), ("--seed", args.seed)):
             if value is not None:
                 raise CatchmapError(
                     f"{flag} is for generated throws; it means nothing with --throws"
                 )
+        return
+    args.seed = 2 if args.seed is None else args.seed
+    n = 100 if args.n is None else args.n
+    if not 1 <= n <= MAX_THROWS:
+        raise CatchmapError(
+            f"--n must be in [1, {MAX_THROWS:,}], got {n}; split a larger study into seeds"
+        )
+
+
+def _eval_throws(args: argparse.Namespace) -> list:
+    """The throws of `eval`: read from --throws, or generated by family and seed."""
+    _throw_source(args)
+    if args.throws is not None:
         from catchmap.ball.throw_file import read_throws
 
-        throws = read_throws(args.throws)
-    else:
-        n = 100 if args.n is None else args.n
-        if n < 1 or args.seed < 0:
-            raise CatchmapError(
-                f"--n must be at least 1 and --seed at least 0, got {n}, {args.seed}"
-            )
-        from catchmap.ball.scenarios import generate_throws
+        return read_throws(args.throws)
+    from catchmap.ball.scenarios import generate_throws
 
-        throws = generate_throws(n, seed=args.seed, scenario=args.scenario or "paper")
-    return throws
+    n = 100 if args.n is None else args.n
+    return generate_throws(n, seed=args.seed, scenario=args.scenario or "paper")
 
 
 _VISION_FLAGS = {
@@ -347,38 +377,56 @@ def _checked_counts(args: argparse.Namespace) -> int:
     return min(args.workers, cores) if args.workers > 0 else cores
 
 
-def _check_writable(path: Path | None, flag: str, folder: bool = False) -> None:
-    """Refuse, before any work, an output file (or ``folder``) that cannot be written: its
-    nearest existing folder must be writable, and the path itself not of the other kind."""
-    import os
+def _check_file(path: Path | None, flag: str, stdout: bool = False) -> None:
+    """Refuse, before any work, an output file the policy of `catchmap.files` refuses
+    (``-`` is standard output where ``stdout``)."""
+    from catchmap.files import file_target
 
-    if path is None:
+    if path is None or (stdout and is_stdout(path)):
         return
-    if path.exists() and path.is_dir() != folder:
-        kind = "a file" if folder else "a folder"
-        raise CatchmapError(f"{flag} {path} is {kind}; give {'a folder' if folder else 'a file'}")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise CatchmapError(f"{flag} {path} cannot be written")
-    existing = path.parent
-    while not existing.exists() and existing != existing.parent:
-        existing = existing.parent
-    if not existing.is_dir() or not os.access(existing, os.W_OK):
-        raise CatchmapError(f"{flag} {path}: its folder does not exist or cannot be written")
-    if not folder and existing != path.parent:
-        raise CatchmapError(f"{flag} {path}: its folder does not exist; create it first")
+    if is_stdout(path):
+        raise CatchmapError(f"{flag} - (standard output) makes no sense here; give a file")
+    file_target(path, flag)
 
 
-def _campaign(args: argparse.Namespace, n: int, vision_config) -> dict:
+def _check_folder(path: Path | None, flag: str, kind: str) -> None:
+    """Refuse, before any work, an output folder catchmap may not fill (`check_folder`)."""
+    from catchmap.files import check_folder
+
+    if path is not None:
+        check_folder(path, kind, flag)
+
+
+def _throws_digest(throws: list) -> str:
+    """A digest of the throws as read (names, times, positions, aims): a stream resumed
+    after a throw file changed is another campaign's."""
+    import hashlib
+
+    import numpy as np
+
+    digest = hashlib.sha256()
+    for throw in throws:
+        digest.update(throw.name.encode() + b"\0")
+        for array in (throw.t_s, throw.p, throw.p_aim):
+            if array is not None:
+                digest.update(np.ascontiguousarray(array, dtype=float).tobytes())
+            digest.update(b"\1")
+    return digest.hexdigest()
+
+
+def _campaign(args: argparse.Namespace, throws: list, vision_config) -> dict:
     """What identifies an eval campaign: a stream resumed must have been written for it."""
     import hashlib
 
     generated = args.throws is None
+    n = len(throws)
     mapping = None
     if args.mapping is not None:
         digest = hashlib.sha256(args.mapping.read_bytes()).hexdigest()
         mapping = {"path": str(args.mapping), "sha256": digest}
     campaign = {
         "throws": None if generated else str(args.throws),
+        "throws_sha256": None if generated else _throws_digest(throws),
         "scenario": (args.scenario or "paper") if generated else None,
         "seed": args.seed if generated else None,
         "n": n,
@@ -394,21 +442,33 @@ def _campaign(args: argparse.Namespace, n: int, vision_config) -> dict:
     return campaign
 
 
-def _eval_stream(args: argparse.Namespace, n: int, vision_config):
-    """The JSON Lines stream of finished throws (--jsonl, else beside --json; None without
-    either), and whether it is only a safeguard for --json (removed once that is written)."""
-    from catchmap.evaluation.campaign import RecordStream
-
+def _stream_path(args: argparse.Namespace) -> tuple[Path | None, bool]:
+    """The JSON Lines stream's path (--jsonl, else beside a --json file; None without
+    either), and whether it is only a safeguard for --json (removed once that is written);
+    checked before any work."""
     path, implicit = args.jsonl, args.jsonl is None and args.json is not None
     if implicit:
-        path = args.json.with_suffix(".jsonl")
+        path = None if is_stdout(args.json) else args.json.with_suffix(".jsonl")
     if path is None:
         if args.resume:
-            raise CatchmapError("--resume continues the throws streamed to --jsonl (or --json)")
+            raise CatchmapError(
+                "--resume continues the throws streamed to --jsonl (or beside a --json file)"
+            )
         return None, False
-    if args.json is not None and path.resolve() == args.json.resolve():
-        raise CatchmapError(f"--jsonl {path} is the --json file; give them different names")
-    return RecordStream(path, _campaign(args, n, vision_config), args.resume), implicit
+    _check_file(path, "--jsonl" if args.jsonl is not None else "--json's stream")
+    if args.json is not None and not is_stdout(args.json):
+        if path.resolve() == args.json.resolve():
+            raise CatchmapError(f"--jsonl {path} is the --json file; give them different names")
+    return path, implicit
+
+
+def _eval_stream(args: argparse.Namespace, path: Path | None, throws: list, vision_config):
+    """The stream of finished throws at ``path`` (None: not kept)."""
+    from catchmap.evaluation.campaign import RecordStream
+
+    if path is None:
+        return None
+    return RecordStream(path, _campaign(args, throws, vision_config), args.resume)
 
 
 def _interrupted(stream, n: int) -> str:
@@ -426,16 +486,20 @@ def _eval(args: argparse.Namespace) -> None:
     from catchmap.evaluation.campaign import evaluate_many
 
     _checked_backend(args)
+    _throw_source(args)
     vision_config = _vision_config(args)
     workers = _checked_counts(args)
-    for flag, path in (("--json", args.json), ("--jsonl", args.jsonl)):
-        _check_writable(path, flag)
-    _check_writable(args.trace, "--trace", folder=True)
+    _check_file(args.json, "--json", stdout=True)
+    stream_path, implicit = _stream_path(args)
+    _check_trace(args)
+    _check_folder(args.report, "--report", "report")
     throws = _eval_throws(args)
     _check_mapping(args)
-    stream, implicit = _eval_stream(args, len(throws), vision_config)
+    stream = _eval_stream(args, stream_path, throws, vision_config)
     if args.trace is not None:
-        make_folder(args.trace)
+        from catchmap.files import claimed_folder
+
+        claimed_folder(args.trace, "trace", "--trace")
     try:
         records, summary = evaluate_many(
             throws,
@@ -465,6 +529,19 @@ def _eval(args: argparse.Namespace) -> None:
         stream.remove()
 
 
+def _check_trace(args: argparse.Namespace) -> None:
+    """Refuse a --trace folder catchmap may not fill, or one that holds the --throws read
+    (its traces would replace the recordings)."""
+    _check_folder(args.trace, "--trace", "trace")
+    if args.trace is not None and args.throws is not None:
+        trace, throws = args.trace.resolve(), args.throws.resolve()
+        if trace == throws or trace in throws.parents:
+            raise CatchmapError(
+                f"--trace {args.trace} holds the --throws {args.throws}; its traces would "
+                "replace them: give another folder"
+            )
+
+
 def _write_eval_json(args: argparse.Namespace, summary, records, vision_config) -> None:
     from catchmap.evaluation.record import json_ready, record_dict
 
@@ -478,7 +555,7 @@ def _write_eval_json(args: argparse.Namespace, summary, records, vision_config) 
     if args.json is not None:
         write_json(args.json, json_ready(doc))
         print(f"wrote {args.json}")
-    _maybe_report(args, json_ready(doc), args.json or "eval")
+    _maybe_report(args, json_ready(doc), _results_name(args, "eval"))
 
 
 def _source(args: argparse.Namespace, vision_config) -> dict:
@@ -492,6 +569,11 @@ def _source(args: argparse.Namespace, vision_config) -> dict:
         "vision": args.vision,
         "vision_config": vars(vision_config) if args.vision != "ideal" else None,
     }
+
+
+def _results_name(args: argparse.Namespace, command: str):
+    """What a report names as its source: the --json file, else the command."""
+    return command if args.json is None or is_stdout(args.json) else args.json
 
 
 def _maybe_report(args: argparse.Namespace, doc: dict, source) -> None:
@@ -508,6 +590,7 @@ def _report(args: argparse.Namespace) -> None:
 
     if args.replays < 0:
         raise CatchmapError(f"--replays must be 0 or more, got {args.replays}")
+    _check_folder(args.out, "--out", "report")
     results = load_results(args.results)
     print(f"wrote {write_report(results, args.out, args.replays)}")
 
@@ -528,14 +611,20 @@ def _compare_controllers(args: argparse.Namespace) -> list[str]:
 def _compare(args: argparse.Namespace) -> None:
     names = _compare_controllers(args)
     _checked_backend(args)
+    _throw_source(args)
     points = _study_points(args)
     vision_configs = [_vision_config(point) for point in points]
     workers = _checked_counts(args)
-    _check_writable(args.json, "--json")
-    _check_writable(args.out, "--out", folder=True)
+    _check_file(args.json, "--json", stdout=True)
+    _check_folder(args.out, "--out", "compare")
+    _check_folder(args.report, "--report", "report")
     if args.resume and args.out is None:
         raise CatchmapError("--resume continues the streams in --out; give --out")
     _check_mapping(args)
+    if args.out is not None:
+        from catchmap.files import claimed_folder
+
+        claimed_folder(args.out, "compare", "--out")
     if len(points) == 1:
         throws = _eval_throws(args)
         comparison = _run_comparison(args, names, throws, vision_configs[0], workers, args.out)
@@ -550,7 +639,7 @@ def _run_comparison(args, names, throws, vision_config, workers, out):
     """The throws through each of ``names``, streamed to ``out`` (None: not kept)."""
     from catchmap.evaluation.compare import compare_controllers
 
-    streams = _compare_streams(args, names, len(throws), vision_config, out)
+    streams = _compare_streams(args, names, throws, vision_config, out)
     try:
         return compare_controllers(
             throws,
@@ -621,8 +710,6 @@ def _point_throws(point: argparse.Namespace) -> list:
     if axis != "distance":
         return _eval_throws(point)
     n = 100 if point.n is None else point.n
-    if n < 1 or point.seed < 0:
-        raise CatchmapError(f"--n must be at least 1 and --seed at least 0, got {n}, {point.seed}")
     late = replace(SCENARIOS["late"], visible_within_m=(value, value))
     return generate_throws(n, seed=point.seed, scenario=late)
 
@@ -671,10 +758,10 @@ def _compare_study(args, names, points, vision_configs, workers) -> None:
         if args.json is not None:
             write_json(args.json, doc)
             print(f"wrote {args.json}")
-        _maybe_report(args, doc, args.json or "compare")
+        _maybe_report(args, doc, _results_name(args, "compare"))
 
 
-def _compare_streams(args, names: list[str], n: int, vision_config, out):
+def _compare_streams(args, names: list[str], throws: list, vision_config, out):
     """Per controller, the stream of its finished throws in ``out`` (None: not kept)."""
     from catchmap.evaluation.campaign import RecordStream
 
@@ -684,7 +771,9 @@ def _compare_streams(args, names: list[str], n: int, vision_config, out):
     return {
         name: RecordStream(
             out / f"{name}.jsonl",
-            _campaign(argparse.Namespace(**{**vars(args), "controller": name}), n, vision_config),
+            _campaign(
+                argparse.Namespace(**{**vars(args), "controller": name}), throws, vision_config
+            ),
             args.resume,
         )
         for name in names
@@ -707,7 +796,7 @@ def _write_comparison(args: argparse.Namespace, comparison, title: str, vision_c
         if args.json is not None:
             write_json(args.json, doc)
             print(f"wrote {args.json}")
-        _maybe_report(args, doc, args.json or "compare")
+        _maybe_report(args, doc, _results_name(args, "compare"))
 
 
 def _mocap(args: argparse.Namespace) -> None:
@@ -716,17 +805,18 @@ def _mocap(args: argparse.Namespace) -> None:
     import numpy as np
 
     from catchmap.ball.mocap import flights_of, place_toward, prediction_errors, read_qualisys_tsv
-    from catchmap.ball.throw_file import MAX_EXTENT_M, write_throw, written_by_catchmap
-    from catchmap.files import check_replaceable, replaced_folder
+    from catchmap.ball.throw_file import MAX_EXTENT_M, write_throw
+    from catchmap.files import check_folder, claimed_folder, replaced_folder
 
     target = np.array(args.target)
     if not (np.all(np.isfinite(target)) and np.max(np.abs(target)) <= MAX_EXTENT_M):
         raise CatchmapError(
             f"--target must be a point within {MAX_EXTENT_M:g} m [m], got {args.target}"
         )
+    check_folder(args.out, "mocap", "--out")
     folders = (args.out / "raw", args.out / "placed")
     for folder in folders:
-        check_replaceable(folder, written_by_catchmap)
+        check_folder(folder, "throws", "--out")
     flights = []
     for path in args.paths:
         recording = read_qualisys_tsv(path)
@@ -739,9 +829,10 @@ def _mocap(args: argparse.Namespace) -> None:
         raise CatchmapError("no ball flight found in the recordings; check the files")
     if len({f.name for f in flights}) < len(flights):
         raise CatchmapError("two recordings have the same file name; rename one")
+    claimed_folder(args.out, "mocap", "--out")
     with (
-        replaced_folder(folders[0], written_by_catchmap) as raw,
-        replaced_folder(folders[1], written_by_catchmap) as placed,
+        replaced_folder(folders[0], "throws", "--out") as raw,
+        replaced_folder(folders[1], "throws", "--out") as placed,
     ):
         for flight in flights:
             write_throw(
@@ -773,13 +864,15 @@ def _throws(args: argparse.Namespace) -> None:
     from tqdm import tqdm
 
     from catchmap.ball.scenarios import generate_throws
-    from catchmap.ball.throw_file import write_throw, written_by_catchmap
-    from catchmap.files import check_replaceable, replaced_folder
+    from catchmap.ball.throw_file import write_throw
+    from catchmap.files import check_folder, replaced_folder
 
-    check_replaceable(args.out, written_by_catchmap)
+    check_folder(args.out, "throws", "--out")
+    if not 1 <= args.n <= MAX_THROWS:
+        raise CatchmapError(f"--n must be in [1, {MAX_THROWS:,}], got {args.n}")
     scenario = args.scenario or "paper"
     throws = generate_throws(args.n, seed=args.seed, scenario=scenario)
-    with replaced_folder(args.out, written_by_catchmap) as out:
+    with replaced_folder(args.out, "throws", "--out") as out:
         for throw in tqdm(throws, desc="writing throws", unit="throw"):
             write_throw(
                 out / f"{throw.name}.csv",
@@ -796,6 +889,8 @@ def _learn(args: argparse.Namespace) -> None:
 
     if args.n < 3 or args.heldout < 0 or args.degree < 2:
         raise CatchmapError("--n must be >= 3, --heldout >= 0 and --degree >= 2")
+    _check_file(args.out, "--out")
+    _check_file(args.json, "--json", stdout=True)
     throws = None
     if args.throws is not None:
         from catchmap.ball.throw_file import read_throws
@@ -843,27 +938,73 @@ def _learn(args: argparse.Namespace) -> None:
 def _figure2(args: argparse.Namespace) -> None:
     from catchmap.outputs.figures import figure2
 
-    make_folder(args.out)
+    _check_folder(args.out, "--out", "figure2")
+    if args.mapping is not None:
+        _check_mapping(args)
     print(
         figure2(args.out, profile=args.profile, seed=args.seed, mapping_path=args.mapping).summary()
     )
 
 
 def _scene(args: argparse.Namespace) -> None:
-    from catchmap.files import write_atomic
     from catchmap.sim.scene import build_spec
 
+    _check_file(args.out, "--out", stdout=True)
     spec = build_spec(args.profile)
     spec.compile()
     try:
         write_atomic(args.out, spec.to_xml())
     except OSError as exc:
         raise CatchmapError(f"cannot write {args.out}: {exc.strerror}") from None
-    print(f"wrote {args.out}")
+    if not is_stdout(args.out):
+        print(f"wrote {args.out}")
+
+
+def _check_environment() -> None:
+    """Refuse, in one line, environment settings catchmap or MuJoCo cannot run with."""
+    from catchmap.native import checked_cache_dir
+
+    checked_cache_dir()
+    try:
+        import mujoco  # noqa: F401  (it reads MUJOCO_GL when first imported)
+    except RuntimeError as exc:
+        if "MUJOCO_GL" not in str(exc):
+            raise
+        raise CatchmapError(
+            f"{exc}; unset MUJOCO_GL, or set it to egl or osmesa (offscreen) or glfw"
+        ) from None
+
+
+def _stdout_outputs(args: argparse.Namespace) -> bool:
+    """Whether an output of this command is ``-``, standard output: what the command prints
+    then goes to standard error, so that standard output holds that output alone."""
+    return any(is_stdout(getattr(args, flag, None)) for flag in ("json", "out"))
+
+
+@contextmanager
+def _interruptible():
+    """SIGTERM as Ctrl-C for the command's life: both raise KeyboardInterrupt, which the
+    command turns into what it kept (a campaign its stream) and `main` into one line."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminate(signum, frame):
+        raise KeyboardInterrupt
+
+    before = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status (errors a user caused print one line)."""
+    """Run the command line; returns the exit status (errors a user caused print one line,
+    an interruption too, status 130)."""
     args = _parser().parse_args(argv)
     handlers = {
         "demo": _demo,
@@ -876,14 +1017,31 @@ def main(argv: list[str] | None = None) -> int:
         "figure2": _figure2,
         "scene": _scene,
     }
+    from catchmap.files import standard_output_kept
+
     try:
-        if getattr(args, "seed", 0) < 0:
-            raise CatchmapError(f"--seed must be 0 or more, got {args.seed}")
-        handlers[args.command](args)
+        with _interruptible():
+            if (getattr(args, "seed", None) or 0) < 0:
+                raise CatchmapError(f"--seed must be 0 or more, got {args.seed}")
+            _check_environment()
+            with standard_output_kept(_stdout_outputs(args)):
+                handlers[args.command](args)
     except CatchmapError as exc:
-        print(f"catchmap {args.command}: error: {exc}", file=sys.stderr)
+        print(f"catchmap {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(
+            f"catchmap {args.command}: interrupted; nothing half-written was left "
+            "(outputs are written whole or not at all)",
+            file=sys.stderr,
+        )
+        return 130
     return 0
+
+
+def _one_line(exc: Exception) -> str:
+    """An error's message on one line (a file name may hold a newline)."""
+    return " ".join(str(exc).split("\n"))
 
 
 if __name__ == "__main__":

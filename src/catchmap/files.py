@@ -1,58 +1,320 @@
-"""Files written whole or not at all: a failure never leaves a half-written file behind."""
+"""Where catchmap writes, and how: one policy for every output path of every command.
+
+- **A file** is written whole or not at all (a temporary beside it, renamed over it). It
+  may be absent or a regular file; a symlink is written through to its target (the link
+  stays); a FIFO, a device, a socket or a folder is refused. ``-`` means standard output
+  where a command says so (``--json -``).
+- **A folder** catchmap fills is new, empty, or one catchmap wrote before for the same
+  purpose, recognised by the marker file it leaves there (`MARKER`), never by the names of
+  the files inside; a folder it replaces whole may hold only what its marker lists. Any
+  other folder is refused before any work, and so is a folder that cannot be written, the
+  current folder or one above it.
+"""
 
 from __future__ import annotations
 
+import errno
 import os
+import stat
+import sys
 import uuid
-from collections.abc import Callable
+from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
 
+STDOUT = "-"  # an output path that means standard output, where a command allows it
+MARKER = ".catchmap"  # in every folder catchmap fills: {"written_by": "catchmap", "kind": ...}
+
+
+_kept_stdout: list = []  # where `-` writes while `standard_output_kept` is in force
+
+
+@contextmanager
+def standard_output_kept(keep: bool = True) -> Iterator[None]:
+    """While in force (and ``keep``), what is printed goes to standard error and standard
+    output is kept for the outputs written to ``-``: ``catchmap eval --json - | jq``."""
+    from contextlib import redirect_stdout
+
+    if not keep:
+        yield
+        return
+    _kept_stdout.append(sys.stdout)
+    try:
+        with redirect_stdout(sys.stderr):
+            yield
+    finally:
+        _kept_stdout.pop()
+
+
+def is_stdout(path) -> bool:
+    """Whether an output path is ``-``, standard output."""
+    return path is not None and os.fspath(path) == STDOUT
+
+
+def _error(message: str):
+    from catchmap.errors import CatchmapError
+
+    return CatchmapError(message)
+
+
+def _kind_of(st: os.stat_result) -> str | None:
+    """What a stat says a non-regular, non-folder entry is (None for a regular file)."""
+    kinds = (
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+        (stat.S_ISDIR, "a folder"),
+    )
+    if stat.S_ISREG(st.st_mode):
+        return None
+    return next((name for test, name in kinds if test(st.st_mode)), "not a plain file")
+
+
+def _writable(path: Path, folder: bool = False) -> bool:
+    """Whether ``path`` may be written: the system says so and its mode has a write bit
+    (a folder or file a user made read-only stays so, even for root, who may write
+    anything)."""
+    mode = os.W_OK | (os.X_OK if folder else 0)
+    return os.access(path, mode) and bool(os.stat(path).st_mode & 0o222)
+
+
+def file_target(path: str | os.PathLike[str], flag: str = "output") -> Path:
+    """The file an output path writes: the path, or a symlink's final target.
+
+    Raises:
+        CatchmapError: the target is not a regular file (a FIFO, a device, a socket, a
+            folder), a symlink loops or dangles into a missing folder, or the folder it
+            would be written in is missing or cannot be written.
+    """
+    given = Path(path)
+    if os.fspath(path) in ("", STDOUT):
+        raise _error(f"{flag} {os.fspath(path)!r} is not a file path; give a file")
+    try:
+        st = os.stat(given)  # what the path leads to, through its symlinks
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:  # a loop of symlinks, a name too long, a file as a folder
+        raise _error(f"{flag} {given}: {exc.strerror}; give another path") from None
+    target = Path(os.path.realpath(given))
+    if st is not None:
+        kind = _kind_of(st)
+        if kind is not None:
+            stream = stat.S_ISCHR(st.st_mode) or stat.S_ISFIFO(st.st_mode)
+            hint = " (or -, where the flag allows, for standard output)" if stream else ""
+            raise _error(f"{flag} {given} is {kind}; give a regular file{hint}")
+        if not _writable(target):
+            raise _error(f"{flag} {given} cannot be written (read-only); give another path")
+    folder = target.parent
+    if not folder.is_dir():
+        raise _error(f"{flag} {given}: its folder {folder} does not exist; create it first")
+    if not _writable(folder, folder=True):
+        raise _error(f"{flag} {given}: its folder {folder} cannot be written (read-only)")
+    return target
+
 
 def write_atomic(path: str | os.PathLike[str], content: str | bytes) -> None:
-    """Write ``content`` to ``path`` through a temporary file and an atomic rename.
+    """Write ``content`` to ``path`` whole, or not at all (see the module's policy).
 
-    The temporary file sits in the target's folder so that ``os.replace`` is a rename on
-    one file system; it is removed if anything fails (OSError propagates).
+    ``-`` writes to standard output. Otherwise a temporary file in the target's folder
+    (a symlink's target: the link is written through, not replaced) is renamed over it by
+    ``os.replace``, keeping an existing file's permissions; it is removed if anything
+    fails.
+
+    Raises:
+        CatchmapError: the path breaks the policy (`file_target`).
+        OSError: the write itself failed (a full disk), the first error, not a later one.
     """
-    path = Path(path)
     data = content.encode("utf-8") if isinstance(content, str) else content
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    if is_stdout(path):
+        out = _kept_stdout[-1] if _kept_stdout else sys.stdout
+        out.write(data.decode("utf-8", errors="replace"))
+        out.flush()
+        return
+    target = file_target(path)
+    tmp = target.with_name(f".{target.name}.{uuid.uuid4().hex}.tmp")
     # Mode 0o666 lets the umask set the permissions, as for a file written directly.
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
+        try:
+            with suppress(FileNotFoundError):
+                os.chmod(fd, stat.S_IMODE(os.stat(target).st_mode))
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view) :]
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, target)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
 
 
-def make_folder(path: str | os.PathLike[str]) -> Path:
-    """Create an output folder (and its parents); a failure is a one-line CatchmapError."""
-    from catchmap.errors import CatchmapError
-
-    path = Path(path)
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CatchmapError(f"cannot create output folder {path}: {exc.strerror}") from None
-    return path
-
-
 def write_json(path: str | os.PathLike[str], doc) -> None:
-    """Write a JSON document atomically; a failure is a one-line CatchmapError."""
+    """Write a JSON document whole (``-``: to standard output); a failure is a one-line
+    CatchmapError."""
     import json
-
-    from catchmap.errors import CatchmapError
 
     try:
         write_atomic(path, json.dumps(doc, indent=1) + "\n")
     except OSError as exc:
-        raise CatchmapError(f"cannot write {path}: {exc.strerror}") from None
+        raise _error(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
+def make_folder(path: str | os.PathLike[str]) -> Path:
+    """Create a folder (and its parents) inside one catchmap owns; a failure is a one-line
+    CatchmapError."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _error(f"cannot create output folder {path}: {exc.strerror}") from None
+    return path
+
+
+def _marker(path: Path) -> dict | None:
+    """A folder's marker: ``{"written_by": "catchmap", "kind": str, "entries": [names] or
+    null}`` (None: no readable marker). ``entries`` lists what a folder replaced whole
+    holds; a folder filled in place has none."""
+    import json
+
+    marker = path / MARKER
+    try:
+        if marker.is_symlink() or not marker.is_file() or marker.stat().st_size > 2**20:
+            return None
+        doc = json.loads(marker.read_text("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return None
+    if not (isinstance(doc, dict) and doc.get("written_by") == "catchmap"):
+        return None
+    entries = doc.get("entries")
+    ok = isinstance(doc.get("kind"), str) and (
+        entries is None or (isinstance(entries, list) and all(isinstance(e, str) for e in entries))
+    )
+    return doc if ok else None
+
+
+def marked_kind(path: Path) -> str | None:
+    """The purpose a folder's marker names (None: no readable marker)."""
+    doc = _marker(path)
+    return None if doc is None else doc["kind"]
+
+
+def _write_marker(folder: Path, kind: str, entries: list[str] | None) -> None:
+    import json
+
+    doc = {"written_by": "catchmap", "kind": kind, "entries": entries}
+    write_atomic(folder / MARKER, json.dumps(doc) + "\n")
+
+
+def check_folder(path: str | os.PathLike[str], kind: str, flag: str = "output folder") -> Path:
+    """Refuse, before any work, an output folder catchmap may not fill; its absolute path
+    (a symlink's target).
+
+    It may be absent (its nearest existing parent writable), empty, or marked by catchmap
+    for the same ``kind`` of output; it may not be a file, read-only, the current folder
+    or one above it.
+    """
+    if os.fspath(path) in ("", STDOUT):
+        raise _error(f"{flag} {os.fspath(path)!r} is not a folder path; give a folder")
+    given = Path(path)
+    if given.is_symlink():
+        try:
+            os.stat(given)
+        except OSError as exc:  # a link to nothing, or a loop of links
+            raise _error(
+                f"{flag} {given} is a symlink that leads nowhere ({exc.strerror}); "
+                "create its target folder or give another path"
+            ) from None
+    path = Path(os.path.realpath(given))
+    cwd = Path.cwd().resolve()
+    if path == cwd or path in cwd.parents:
+        raise _error(f"{flag} {given} holds the current folder; pass a subfolder")
+    if path.exists() and not path.is_dir():
+        raise _error(f"{flag} {given} is a file; pass a folder")
+    existing = path
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise _error(f"{flag} {given}: {existing} is a file, not a folder; pass another path")
+    if not _writable(existing, folder=True):
+        what = "is read-only" if existing == path else f"is in {existing}, which is read-only"
+        raise _error(f"{flag} {given} {what}; make it writable or pass another folder")
+    names = sorted(entry.name for entry in path.iterdir()) if existing == path else []
+    if names:
+        marker = _marker(path)
+        if marker is not None and marker["kind"] != kind:
+            raise _error(
+                f"{flag} {given} holds catchmap's {marker['kind']} output, not {kind} output; "
+                "pass another folder"
+            )
+        ours = set(names) if marker is not None and marker["entries"] is None else set()
+        ours |= {MARKER, *((marker or {}).get("entries") or ())}
+        foreign = [name for name in names if name not in ours]
+        if foreign:
+            unmarked = "" if marker is not None else f" (it has no {MARKER} marker)"
+            raise _error(
+                f"{flag} {given} holds {foreign[0]}, which catchmap did not write; pass a new "
+                f"or empty folder, or move that file{unmarked}"
+            )
+    return path
+
+
+def claimed_folder(path: str | os.PathLike[str], kind: str, flag: str = "output folder") -> Path:
+    """An output folder filled in place (streams kept if the run stops): checked by
+    `check_folder`, created, and marked for ``kind``; its absolute path."""
+    path = check_folder(path, kind, flag)
+    make_folder(path)
+    marker = _marker(path)
+    if marker is None or marker["entries"] is not None:
+        try:
+            _write_marker(path, kind, None)
+        except OSError as exc:
+            raise _error(f"cannot write output folder {path}: {exc.strerror}") from None
+    return path
+
+
+@contextmanager
+def replaced_folder(
+    path: str | os.PathLike[str], kind: str, flag: str = "output folder"
+) -> Iterator[Path]:
+    """A new folder to fill, which replaces ``path`` whole when the block ends without error.
+
+    Nothing of an earlier run survives (no stale file), and a failure or an interruption
+    leaves the old folder as it was: the block writes into a hidden sibling, marked at the
+    end for ``kind`` with the entries it holds, swapped in by two renames (or removed on
+    failure, with the parents this call created). ``path`` is checked first by
+    `check_folder`: a file added to it since is never removed.
+    """
+    import shutil
+
+    path = check_folder(path, kind, flag)
+    made = [p for p in (path.parent, *path.parent.parents) if not p.exists()]
+    make_folder(path.parent)
+    tag = uuid.uuid4().hex
+    new, old = path.with_name(f".{path.name}.{tag}.tmp"), path.with_name(f".{path.name}.{tag}.old")
+    try:
+        new.mkdir()
+    except OSError as exc:
+        raise _error(f"cannot create output folder {path}: {exc.strerror}") from None
+    try:
+        yield new
+        _write_marker(new, kind, sorted(entry.name for entry in new.iterdir()))
+        if path.exists():
+            os.rename(path, old)
+        os.rename(new, path)
+    except BaseException as exc:
+        if old.exists() and not path.exists():
+            os.rename(old, path)
+        shutil.rmtree(new, ignore_errors=True)
+        for folder in made:  # the parents this call created, deepest first, if still empty
+            with suppress(OSError):
+                folder.rmdir()
+        if isinstance(exc, OSError):
+            raise _error(f"cannot write output folder {path}: {exc.strerror or exc}") from None
+        raise
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def read_regular(path: str | os.PathLike[str], max_bytes: int, error: type[Exception]) -> bytes:
@@ -79,91 +341,16 @@ def read_regular(path: str | os.PathLike[str], max_bytes: int, error: type[Excep
 
 def _check_regular(path: Path, st: os.stat_result, max_bytes: int, error) -> None:
     """Refuse what a stat says is not a regular file of at most ``max_bytes``."""
-    import errno
-    import stat
-
     if stat.S_ISDIR(st.st_mode):
         raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
-    if not stat.S_ISREG(st.st_mode):
-        kinds = (
-            (stat.S_ISFIFO, "a FIFO"),
-            (stat.S_ISCHR, "a character device"),
-            (stat.S_ISBLK, "a block device"),
-            (stat.S_ISSOCK, "a socket"),
-        )
-        kind = next((name for test, name in kinds if test(st.st_mode)), "not a plain file")
+    kind = _kind_of(st)
+    if kind is not None:
         raise error(f"{path}: is not a regular file ({kind}); pass a file saved on disk")
     if st.st_size > max_bytes:
         raise error(
             f"{path}: is {st.st_size / 2**20:.1f} MiB, more than the {max_bytes / 2**20:g} MiB "
             "such a file may hold; split it or check that it is the right file"
         )
-
-
-def check_replaceable(path: str | os.PathLike[str], owned: Callable[[Path], bool]) -> Path:
-    """Refuse an output folder that `replaced_folder` may not replace; its absolute path.
-
-    It may be absent, or a folder of which every entry passes ``owned`` (files catchmap
-    wrote in an earlier run); not the current folder or one above it.
-    """
-    from catchmap.errors import CatchmapError
-
-    path = Path(path).resolve()
-    if path == Path.cwd() or path in Path.cwd().parents:
-        raise CatchmapError(f"output folder {path} holds the current folder; pass a subfolder")
-    if not path.exists():
-        return path
-    if not path.is_dir():
-        raise CatchmapError(f"output folder {path} is a file; pass a folder")
-    for entry in sorted(path.iterdir()):
-        if not owned(entry):
-            raise CatchmapError(
-                f"output folder {path} holds {entry.name}, which catchmap did not write; "
-                "pass a new or empty folder, or move that file"
-            )
-    return path
-
-
-@contextmanager
-def replaced_folder(path: str | os.PathLike[str], owned: Callable[[Path], bool]):
-    """A new folder to fill, which replaces ``path`` whole when the block ends without error.
-
-    Nothing of an earlier run survives (no stale file), and a failure leaves the old folder
-    as it was: the block writes into a hidden sibling, swapped in by two renames at the end
-    (or removed on failure, with the parents this call created). ``path`` is checked first
-    by `check_replaceable`.
-    """
-    import shutil
-
-    from catchmap.errors import CatchmapError
-
-    path = check_replaceable(path, owned)
-    made = [p for p in (path.parent, *path.parent.parents) if not p.exists()]
-    make_folder(path.parent)
-    tag = uuid.uuid4().hex
-    new, old = path.with_name(f".{path.name}.{tag}.tmp"), path.with_name(f".{path.name}.{tag}.old")
-    try:
-        new.mkdir()
-    except OSError as exc:
-        raise CatchmapError(f"cannot create output folder {path}: {exc.strerror}") from None
-    try:
-        yield new
-        if path.exists():
-            os.rename(path, old)
-        os.rename(new, path)
-    except BaseException as exc:
-        if old.exists() and not path.exists():
-            os.rename(old, path)
-        shutil.rmtree(new, ignore_errors=True)
-        for folder in made:  # the parents this call created, deepest first, if still empty
-            with suppress(OSError):
-                folder.rmdir()
-        if isinstance(exc, OSError):
-            raise CatchmapError(
-                f"cannot write output folder {path}: {exc.strerror or exc}"
-            ) from None
-        raise
-    shutil.rmtree(old, ignore_errors=True)
 
 
 def pyplot():

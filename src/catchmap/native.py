@@ -24,6 +24,31 @@ def cache_dir() -> Path:
     return Path(base) / "catchmap"
 
 
+def checked_cache_dir() -> Path:
+    """The cache folder, created; a one-line CatchmapError naming the setting if it
+    cannot be."""
+    from catchmap.errors import CatchmapError
+
+    folder = cache_dir()
+    setting = (
+        f"CATCHMAP_CACHE={os.environ['CATCHMAP_CACHE']}"
+        if "CATCHMAP_CACHE" in os.environ
+        else f"the cache folder {folder}"
+    )
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CatchmapError(
+            f"{setting}: cannot be created ({exc.strerror}); set CATCHMAP_CACHE to a "
+            "writable folder"
+        ) from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise CatchmapError(
+            f"{setting}: cannot be written; set CATCHMAP_CACHE to a writable folder"
+        )
+    return folder
+
+
 def compiler() -> str | None:
     """The C compiler ($CC, else gcc), or None where there is none."""
     return shutil.which(os.environ.get("CC", "gcc"))
@@ -57,8 +82,7 @@ def cached_library(
     ``libs``); None without a compiler or if it does not compile."""
     if compiler() is None:
         return None
-    folder = cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = checked_cache_dir()
     library = folder / f"{name}.so"
     if library.exists():
         return library

@@ -48,31 +48,37 @@ def run_demo(
     from catchmap.ball.throw_file import write_throw
     from catchmap.evaluation.episode import build_rig, run_throw
     from catchmap.evaluation.record import Log, record_dict
-    from catchmap.files import make_folder, write_atomic, write_json
+    from catchmap.files import replaced_folder, write_atomic, write_json
     from catchmap.mapping.learned import load_default_mapping
     from catchmap.mapping.trace import catch_feasibility
 
     start = time.perf_counter()
-    out_dir = make_folder(out_dir)
-    robot = Robot(profile)
-    rig = build_rig(
-        profile, learned=load_default_mapping(robot), vision=vision, controller_name=controller
-    )
-    throw = generate_throws(1, seed=seed, robot=robot)[0]
-    feasibility = catch_feasibility(rig.mapping, flight_states(throw))
-    log = Log()
-    record = run_throw(throw, rig=rig, log=log)
-    plots, frames = out_dir / "joints.png", out_dir / "frames.png"
-    write_atomic(plots, _joint_plot(robot, np.array(log.t_s), log, record, profile))
-    _write_frames(frames, rig.sim.model, log, record)
-    throw_path, record_path = out_dir / "throw.csv", out_dir / "record.json"
-    write_throw(throw_path, throw, comment=f"catchmap demo: paper scenario, seed {seed}")
-    write_json(record_path, record_dict(record))
-    report = _write_report(out_dir / "report", record, profile, seed, vision, controller)
+    out_dir = Path(out_dir)
+    # The folder is replaced whole at the end: an interrupted or failed demo leaves the
+    # earlier one as it was, and a folder catchmap did not write is refused first.
+    with replaced_folder(out_dir, "demo") as folder:
+        robot = Robot(profile)
+        rig = build_rig(
+            profile, learned=load_default_mapping(robot), vision=vision, controller_name=controller
+        )
+        throw = generate_throws(1, seed=seed, robot=robot)[0]
+        feasibility = catch_feasibility(rig.mapping, flight_states(throw))
+        log = Log()
+        record = run_throw(throw, rig=rig, log=log)
+        write_atomic(
+            folder / "joints.png", _joint_plot(robot, np.array(log.t_s), log, record, profile)
+        )
+        _write_frames(folder / "frames.png", rig.sim.model, log, record)
+        write_throw(
+            folder / "throw.csv", throw, comment=f"catchmap demo: paper scenario, seed {seed}"
+        )
+        write_json(folder / "record.json", record_dict(record))
+        _write_report(folder / "report", record, profile, seed, vision, controller)
+    names = ("joints.png", "frames.png", "throw.csv", "record.json", "report/index.html")
     return DemoResult(
         _summary_lines(throw, record, feasibility, profile, vision, rig.sim.warnings()),
         record_dict(record),
-        (plots, frames, throw_path, record_path, report),
+        tuple(out_dir / name for name in names),
         time.perf_counter() - start,
     )
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from catchmap.files import make_folder, write_atomic
+from catchmap.files import replaced_folder, write_atomic
 
 
 @dataclass(frozen=True)
@@ -64,13 +64,14 @@ def figure2(
     from catchmap.arm.robot import Robot
     from catchmap.ball.flight import flight_states
     from catchmap.ball.scenarios import generate_throws
+    from catchmap.files import check_folder
     from catchmap.learning.problem import prepare
     from catchmap.learning.report import report_throw
     from catchmap.mapping.learned import load_default_mapping, load_mapping
     from catchmap.mapping.mapping import Mapping
     from catchmap.mapping.trace import trace_throw
 
-    out_dir = make_folder(out_dir)
+    out_dir = check_folder(out_dir, "figure2")  # refused before any work, written at the end
     robot = Robot(profile)
     learned = load_mapping(mapping_path, robot) if mapping_path else load_default_mapping(robot)
     mapping = Mapping(robot, learned.spec)
@@ -90,8 +91,10 @@ def figure2(
         f"Fig. 2 reproduced ({profile} profile): throw {throw.name}, "
         f"catch at {t[-1] * 1e3:.0f} ms after the motion start"
     )
-    write_atomic(png_path, _plot(t, curves, i, mapping.spec.q_alpha, robot.tau_max, title))
-    write_atomic(csv_path, _csv(t, curves, i))
+    with replaced_folder(out_dir, "figure2") as folder:
+        plot = _plot(t, curves, i, mapping.spec.q_alpha, robot.tau_max, title)
+        write_atomic(folder / png_path.name, plot)
+        write_atomic(folder / csv_path.name, _csv(t, curves, i))
     return Figure2(
         throw.name,
         t,
