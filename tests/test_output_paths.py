@@ -296,3 +296,19 @@ def test_an_environment_catchmap_cannot_run_in_is_one_line_c13(env, says, tmp_pa
     result = run_command(["scene", "--out", str(tmp_path / "s.xml")], env=env)
     assert result.returncode == 1 and says in one_line_refusal(result.stderr, "scene")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_resume_after_a_throw_file_changed_is_refused_w2(tmp_path, capsys):
+    throws, stream = tmp_path / "t", tmp_path / "s.jsonl"
+    assert run_in_process(["throws", "--n", "1", "--out", str(throws)], capsys)[0] == 0
+    argv = ["eval", "--throws", str(throws), "--vision", "ideal", "--jsonl", str(stream)]
+    assert run_in_process(argv, capsys)[0] == 0
+    (csv,) = throws.glob("*.csv")
+    lines = csv.read_text().splitlines()
+    last = lines[-1].split(",")
+    last[1] = repr(float(last[1]) + 0.01)  # one sample moved by 1 cm
+    csv.write_text("\n".join([*lines[:-1], ",".join(last)]) + "\n")
+    before = snapshot(tmp_path)
+    status, _, err = run_in_process([*argv, "--resume"], capsys)
+    assert status == 1 and "another campaign (throws_sha256" in one_line_refusal(err, "eval")
+    assert snapshot(tmp_path) == before
