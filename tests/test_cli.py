@@ -42,10 +42,10 @@ def test_user_errors_are_one_line_and_exit_non_zero(tmp_path, capsys):
     blocker.write_text("not a folder")
     assert main(["demo", "--out", str(blocker / "sub")]) == 1
     err = capsys.readouterr().err.strip()
-    assert err.startswith("catchmap demo: error: cannot create output folder")
+    assert err.startswith("catchmap demo: error: --out ") and "is a file, not a folder" in err
     assert "\n" not in err
     assert main(["throws", "--n", "0", "--out", str(tmp_path / "t")]) == 1
-    assert "at least 1" in capsys.readouterr().err
+    assert "--n must be in [1," in capsys.readouterr().err
     with pytest.raises(SystemExit) as exc:
         main(["demo", "--profile", "turbo"])
     assert exc.value.code != 0
