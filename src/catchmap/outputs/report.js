@@ -74,25 +74,32 @@
         return (x < y ? -1 : 1) * sign;
       });
     }
-    const head = "<thead><tr>" + columns.map(function (c) {
-      const sorted = c[0] === state.key ? " sorted" + (state.up ? " up" : "") : "";
-      return '<th data-key="' + c[0] + '" class="' + sorted + '">' + c[1] + "</th>";
-    }).join("") + "</tr></thead>";
-    const body = rows.map(function (r) {
-      return '<tr class="' + r.outcome + '">' + columns.map(function (c) {
-        return '<td class="' + (c[2] === "text" ? "text" : "") + '">' +
-          cell(r, c).replace(/&/g, "&amp;").replace(/</g, "&lt;") + "</td>";
-      }).join("") + "</tr>";
-    }).join("");
-    table.innerHTML = head + "<tbody>" + body + "</tbody>";
-    table.dataset.rows = String(rows.length);
-    table.querySelectorAll("th").forEach(function (th) {
+    // Built as nodes, text as textContent: no name from the JSON is ever parsed as HTML.
+    const head = document.createElement("thead"), top = head.insertRow();
+    columns.forEach(function (c) {
+      const th = document.createElement("th");
+      th.dataset.key = c[0];
+      if (c[0] === state.key) th.className = "sorted" + (state.up ? " up" : "");
+      th.textContent = c[1];
       th.addEventListener("click", function () {
-        state.up = state.key === th.dataset.key ? !state.up : true;
-        state.key = th.dataset.key;
+        state.up = state.key === c[0] ? !state.up : true;
+        state.key = c[0];
         render();
       });
+      top.appendChild(th);
     });
+    const body = document.createElement("tbody");
+    rows.forEach(function (r) {
+      const tr = body.insertRow();
+      tr.className = r.outcome;
+      columns.forEach(function (c) {
+        const td = tr.insertCell();
+        if (c[2] === "text") td.className = "text";
+        td.textContent = cell(r, c);
+      });
+    });
+    table.replaceChildren(head, body);
+    table.dataset.rows = String(rows.length);
   }
 
   const filters = document.getElementById("filters");

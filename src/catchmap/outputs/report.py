@@ -7,130 +7,75 @@ by a click on a column, filtered by outcome and reason) and, for the misses firs
 few catches, a replay: the throw flown again, its rendered frames (``DIR/assets``) played
 with a scrubber beside its joint angles, torques and phase. The page refers to nothing on
 a network: its script and style are inline, its frames are files beside it.
+
+The JSON is read through :mod:`catchmap.outputs.results_file` (every field the page reads
+checked, a wrong file refused in one line); on the page every value is escaped, and the
+JSON of its data block holds no ``<``, ``>`` or ``&`` (:func:`report_page.script_json`).
 """
 
 from __future__ import annotations
 
 import functools
 import json
-from dataclasses import dataclass
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from catchmap.errors import CatchmapError
-
-MAX_RESULTS_BYTES = 1 << 30
-REPORT_FILES = ("index.html", "assets")
-
-
-@dataclass(frozen=True)
-class Group:
-    """The records of one controller (at one point of a study)."""
-
-    label: str
-    controller: str
-    point: str | None
-    summary: dict
-    records: list[dict]
-    vision_config: dict | None = None
-
-
-@dataclass(frozen=True)
-class Results:
-    """A campaign's JSON, read: its kind (``eval``, ``compare``, ``study``), its groups and
-    what produced them (profile, vision, seed, the throws' family or file)."""
-
-    kind: str
-    groups: list[Group]
-    meta: dict
-    source: str
-
-
-def load_results(path: Path) -> Results:
-    """The JSON written by ``eval --json`` or ``compare --json``; anything else is a one-line
-    error naming the file."""
-    from catchmap.files import read_regular
-
-    raw = read_regular(path, MAX_RESULTS_BYTES, CatchmapError)
-    try:
-        doc = json.loads(raw)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise CatchmapError(
-            f"{path} is not JSON ({exc}); give the --json of eval or compare"
-        ) from None
-    return results_of(doc, str(path))
-
-
-def results_of(doc, source: str) -> Results:
-    """A campaign's JSON document (as ``eval``/``compare`` write it) read; ``source``
-    names it in errors and on the page."""
-    if not isinstance(doc, dict):
-        raise CatchmapError(f"{source} is not the --json of catchmap eval or compare")
-    try:
-        kind, groups = _groups(doc)
-        for group in groups:
-            for record in group.records:
-                if not {"name", "success", "reason"} <= set(record):
-                    raise KeyError("name or outcome of a throw")
-    except (KeyError, TypeError, ValueError, AttributeError) as exc:
-        raise CatchmapError(
-            f"{source} is not the --json of catchmap eval or compare (no {exc}); give one"
-        ) from None
-    if not groups or not any(g.records for g in groups):
-        raise CatchmapError(f"{source} holds no throws; give the --json of a campaign that ran")
-    keys = ("profile", "vision", "vision_config", "seed", "scenario", "throws_path", "mapping")
-    meta = {key: doc.get(key) for key in keys} | {"axis": doc.get("axis")}
-    return Results(kind, groups, meta, source)
-
-
-def _groups(doc: dict) -> tuple[str, list[Group]]:
-    if "points" in doc:
-        groups = []
-        for point in doc["points"]:
-            value = point["value"]
-            label = value if doc.get("axis") == "family" else f"{doc['axis']} {value:g}"
-            groups += _compared(point, str(label), point.get("vision_config"))
-        return "study", groups
-    if "controllers" in doc:
-        return "compare", _compared(doc, None)
-    name = doc.get("controller") or "direct"
-    summary = {k: v for k, v in doc.items() if k != "throws"}
-    summary["success_rate"] = float(summary["success_rate"])
-    return "eval", [Group(name, name, None, summary, list(doc["throws"]))]
-
-
-def _compared(doc: dict, point: str | None, vision_config=None) -> list[Group]:
-    return [
-        Group(
-            name if point is None else f"{point} · {name}",
-            name,
-            point,
-            summary,
-            [throw[name] for throw in doc["throws"]],
-            vision_config,
-        )
-        for name, summary in doc["controllers"].items()
-    ]
+from catchmap.outputs.results_file import (  # noqa: F401  (the report's reading, re-exported)
+    Group,
+    Results,
+    load_results,
+    results_of,
+)
 
 
 def throws_of(results: Results, group: Group) -> dict:
     """The throws a group flew, by name (regenerated from the family and seed, or read from
-    the throw files), or {} where the JSON does not say which they were."""
+    the throw files), or {} where the JSON does not say which they were or they cannot be
+    flown again (:func:`flight_problem`)."""
     meta = results.meta
+    if results.unflown:
+        return {}
     if meta.get("throws_path"):
-        from catchmap.ball.throw_file import read_throws
-
-        path = Path(meta["throws_path"])
-        return {t.name: t for t in read_throws(path)} if path.exists() else {}
+        return _file_throws(meta["throws_path"])
     if meta.get("seed") is None:
         return {}
     family, seen = meta.get("scenario") or "paper", None
     if meta.get("axis") == "family":
-        family = group.point
+        family = group.value
     elif meta.get("axis") == "distance":
-        family, seen = "late", float(group.point.split()[-1])
+        family, seen = "late", group.value
     return _generated(family, seen, len(group.records), meta["seed"])
+
+
+def flight_problem(results: Results) -> str:
+    """Why the throws of ``results`` cannot be flown again, in one line ("": they can): the
+    mapping or the throw files it names cannot be read (moved, changed, made for another
+    arm)."""
+    from catchmap.arm.robot import Robot
+    from catchmap.mapping.learned import load_mapping
+
+    meta = results.meta
+    try:
+        if meta.get("mapping"):
+            load_mapping(meta["mapping"], Robot(meta.get("profile") or "highspeed"))
+        if meta.get("throws_path"):
+            _file_throws(meta["throws_path"])
+    except CatchmapError as exc:
+        return str(exc)
+    except OSError as exc:
+        return f"{exc.filename or meta.get('throws_path')}: {exc.strerror or exc}"
+    return ""
+
+
+@functools.lru_cache(maxsize=8)
+def _file_throws(path: str) -> dict:
+    """The throws of a throw file or folder, by name."""
+    from catchmap.ball.throw_file import read_throws
+
+    return {t.name: t for t in read_throws(Path(path))}
 
 
 @functools.lru_cache(maxsize=8)
@@ -154,15 +99,21 @@ def write_report(
     workers_note: str = "",
 ) -> Path:
     """``out/index.html`` and its assets, replacing ``out`` whole (nothing half-written);
-    returns the page's path."""
+    returns the page's path. Throws that cannot be flown again (:func:`flight_problem`)
+    leave the page without its workspace and replays, and say why."""
     from catchmap.files import replaced_folder, write_atomic
     from catchmap.outputs.report_page import page
 
-    with replaced_folder(out, lambda p: p.name in REPORT_FILES) as folder:
+    problem = flight_problem(results)
+    if problem:
+        results = replace(results, unflown=problem)
+    with replaced_folder(out, "report") as folder:
         assets = folder / "assets"
         assets.mkdir()
         shown = _replays(results, replays, assets)
-        write_atomic(folder / "index.html", page(results, shown, workers_note).encode())
+        html = page(results, shown, workers_note)
+        # "replace": a throw named after a file whose name is not UTF-8 is still shown
+        write_atomic(folder / "index.html", html.encode(errors="replace"))
     return out / "index.html"
 
 
@@ -186,6 +137,7 @@ def chosen_throws(results: Results, count: int) -> list[tuple[Group, dict]]:
 
 
 def _replays(results: Results, count: int, assets: Path) -> list:
+    from catchmap.control.registry import CONTROLLERS
     from catchmap.evaluation.episode import build_rig
     from catchmap.outputs.replay import fly_again
     from catchmap.perception.stereo import VisionConfig
@@ -195,7 +147,7 @@ def _replays(results: Results, count: int, assets: Path) -> list:
         if group.label not in throws:
             throws[group.label] = throws_of(results, group)
         throw = throws[group.label].get(record["name"])
-        if throw is None:
+        if throw is None or group.controller not in CONTROLLERS:  # not known, or not here
             continue
         config = group.vision_config or meta.get("vision_config")
         key = (group.controller, json.dumps(config, sort_keys=True))

@@ -20,22 +20,36 @@ def page(results, replays: list, note: str = "") -> str:
     body = [
         f"<h1>{esc(title)}</h1>",
         f'<p class="meta">{esc(_meta_line(results))}{esc(note)}</p>',
+        _unflown(results),
         _summary_table(results),
         _plots(results),
         _workspace(results),
         '<h2>Throws</h2><div id="filters"></div><table id="throws"></table>',
-        _replay_section(replays),
+        _replay_section(replays, results),
     ]
     style = resources.files("catchmap.outputs").joinpath("report.css").read_text()
     script = resources.files("catchmap.outputs").joinpath("report.js").read_text()
-    payload = json.dumps(data, allow_nan=False).replace("</", "<\\/")
     return (
         '<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
         f"<title>{esc(title)}</title><style>{style}</style></head><body>"
         + "".join(body)
-        + f'<script id="report-data" type="application/json">{payload}</script>'
+        + f'<script id="report-data" type="application/json">{script_json(data)}</script>'
         + f"<script>{script}</script></body></html>"
     )
+
+
+def script_json(value) -> str:
+    """``value`` as JSON to put inside a ``<script>`` element: ``<``, ``>`` and ``&`` as
+    ``\\u003c`` and so on, so that no string can end the element (``</script>``) or put
+    the parser in another state (``<!--``, ``<script``); JSON.parse reads them back."""
+    text = json.dumps(value, allow_nan=False)
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+
+
+def _unflown(results) -> str:
+    if not results.unflown:
+        return ""
+    return f'<p class="unflown">The throws cannot be flown again: {esc(results.unflown)}</p>'
 
 
 def _meta_line(results) -> str:
@@ -77,18 +91,23 @@ def _summary_table(results) -> str:
         lo, hi = s.get("success_ci95") or (None, None)
         misses = ", ".join(f"{k} {v}" for k, v in sorted((s.get("miss_reasons") or {}).items()))
         margin = s.get("joint_limit_margin_rad")
+        cells = [
+            f"{_pct(lo)}–{_pct(hi)}",
+            _stat(s.get("pos_error_m"), 1e3),
+            _stat(s.get("rel_speed_mps"), 1, 2),
+            _stat(s.get("contact_speed_mps"), 1, 2),
+            _peaks(s.get("peak_tau_ratio_max")),
+            _peaks(s.get("peak_qd_ratio_max")),
+            "–" if margin is None else f"{margin:.3f}",
+            _catchable(s.get("catchable")),
+            misses or "none",
+        ]
         rows.append(
             f'<tr class="group"><td>{esc(g.label)}</td><td>{len(g.records)}</td>'
-            f'<td class="success" data-success="{s["success_rate"]!r}">'
-            f"{_pct(s['success_rate'])}</td><td>{_pct(lo)}–{_pct(hi)}</td>"
-            f"<td>{_stat(s.get('pos_error_m'), 1e3)}</td>"
-            f"<td>{_stat(s.get('rel_speed_mps'), 1, 2)}</td>"
-            f"<td>{_stat(s.get('contact_speed_mps'), 1, 2)}</td>"
-            f"<td>{_peaks(s.get('peak_tau_ratio_max'))}</td>"
-            f"<td>{_peaks(s.get('peak_qd_ratio_max'))}</td>"
-            f"<td>{'–' if margin is None else f'{margin:.3f}'}</td>"
-            f"<td>{_catchable(s.get('catchable'))}</td>"
-            f"<td>{esc(misses or 'none')}</td></tr>"
+            f'<td class="success" data-success="{esc(repr(s["success_rate"]))}">'
+            f"{esc(_pct(s['success_rate']))}</td>"
+            + "".join(f"<td>{esc(c)}</td>" for c in cells)
+            + "</tr>"
         )
     return f'<h2>Summary</h2><table id="summary">{head}{"".join(rows)}</table>'
 
@@ -216,7 +235,7 @@ def _workspace(results) -> str:
         )
         options.append(f'<option value="{k}">{esc(group.label)}</option>')
     if not blocks:
-        return "<h2>Workspace</h2><p>The JSON does not say which throws these were.</p>"
+        return f"<h2>Workspace</h2><p>{_no_throws(results)}</p>"
     select = f'<select id="workspace-group">{"".join(options)}</select>'
     return (
         "<h2>Where the ball met the catching surface</h2>"
@@ -281,9 +300,21 @@ def _replay_data(replay) -> dict:
     }
 
 
-def _replay_section(replays: list) -> str:
+def _no_throws(results) -> str:
+    if results.unflown:
+        return "Not shown: the throws cannot be flown again (see above)."
+    return "The JSON does not say which throws these were."
+
+
+def _replay_section(replays: list, results) -> str:
     if not replays:
-        return "<h2>Replays</h2><p>No throw to replay (the JSON does not say which they were).</p>"
+        why = (
+            _no_throws(results)
+            if results.unflown
+            else "None was asked for, or the JSON does not say which throws these were, "
+            "or their controller is not one of this catchmap's."
+        )
+        return f"<h2>Replays</h2><p>No throw to replay. {why}</p>"
     blocks = []
     for k, (replay, recorded) in enumerate(replays):
         blocks.append(_replay_block(k, replay, recorded))

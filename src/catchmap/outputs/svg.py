@@ -84,7 +84,7 @@ class Axes:
             parts.append(
                 f'<line class="grid" x1="{LEFT}" x2="{self.width - RIGHT}" y1="{y:.1f}" '
                 f'y2="{y:.1f}"/><text class="tick" x="{LEFT - 4}" y="{y + 3:.1f}" '
-                f'text-anchor="end">{label}</text>'
+                f'text-anchor="end">{esc(label)}</text>'
             )
         xticks = _ticks(self.x0, self.x1) if xticks is None else xticks
         labels = _labels(xticks) if xticklabels is None else xticklabels
