@@ -13,10 +13,12 @@ import pytest
 
 from catchmap.__main__ import main
 from catchmap.arm.robot import Robot
-from catchmap.ball.throw_file import read_throws, write_throw, written_by_catchmap
+from catchmap.ball.throw_file import read_throws, write_throw
 from catchmap.errors import CatchmapError, MappingFileError
-from catchmap.files import check_replaceable, read_regular, replaced_folder
+from catchmap.files import MARKER, check_folder, read_regular, replaced_folder
 from catchmap.mapping.learned import default_mapping_path, load_default_mapping, load_mapping
+from hostile import changed as changed_entries
+from hostile import one_line_refusal, run_in_process, snapshot
 
 SHIPPED = default_mapping_path("highspeed")
 
@@ -68,21 +70,23 @@ ANGLE = r"\[-6.28319, 6.28319\]"
         ),
         (
             changed(q_alpha=float("nan")),
-            r"spec.q_alpha must be a finite number .*got NaN \(a number\)",
+            r"not readable JSON \(NaN is not a JSON number \(write null\)\); write it with",
         ),
         (changed(q_alpha=100.0), r"spec.q_alpha must be .*got 100.0 \(a number\)"),
         (changed(q_alpha=True), r"spec.q_alpha must be .*got true \(a boolean\)"),
+        (changed(scale=[float("nan"), 0.6, 6.6]), r"not readable JSON \(NaN is not a JSON"),
         (
-            changed(scale=[float("nan"), 0.6, 6.6]),
-            r"spec.scale\[0\] must be a finite number in \[0.001, 1000\], got NaN",
+            changed(scale=[1e-9, 0.6, 6.6]),
+            r"spec.scale\[0\] must be a finite number in \[0.001, 1000\], got 1e-09",
         ),
         (changed(scale=[0.4, 0.0, 6.6]), r"spec.scale\[1\] must be .*got 0.0"),
         (changed(scale=[0.4, 0.6]), r"spec.scale must be a list of 3, got … \(a list\)"),
         (changed(center=[0.0, "0.7", 0.0]), r'spec.center\[1\] must be .*got "0.7" \(a string\)'),
         (
             changed(q_nominal=[0.0, 0.0, float("inf"), 0.0]),
-            r"spec.q_nominal\[2\] must be .*got Infinity",
+            r"not readable JSON \(Infinity is not a JSON number",
         ),
+        (changed(q_nominal=[0.0, 0.0, 7.0, 0.0]), r"spec.q_nominal\[2\] must be .*got 7.0"),
         (changed(q_nominal=[0.0, 0.0]), r"spec.q_nominal must be a list of 3 to 12 joint angles"),
         (changed(degree=1000), r"spec.degree must be an integer in \[2, 12\], got 1000"),
         (changed(degree=4.0), r"spec.degree must be an integer .*got 4.0 \(a number\)"),
@@ -111,7 +115,8 @@ ANGLE = r"\[-6.28319, 6.28319\]"
         (with_top(urdf_sha256=""), r'urdf_sha256 must be a name, got "" \(a string\)'),
         (with_top(meta=[1]), r"meta must be an object, got … \(a list\)"),
         (with_speeds([9.0, 8.0]), r"meta.training.start_speed_mps must be \[low, high\] m/s"),
-        (with_speeds([8.0, float("nan")]), r"start_speed_mps must be .*got … \(a list\)"),
+        (with_speeds([8.0, float("nan")]), r"not readable JSON \(NaN is not a JSON number"),
+        (with_speeds([8.0, -1.0]), r"start_speed_mps must be .*got … \(a list\)"),
         (with_speeds("8-10"), r'start_speed_mps must be .*got "8-10" \(a string\)'),
         (with_speeds([8.0, True]), r"start_speed_mps must be \[low, high\]"),
         (with_top(comment="x"), r"unknown field 'comment'"),
@@ -149,7 +154,7 @@ def test_a_bad_mapping_file_stops_eval_in_one_line(tmp_path, capsys):
 def test_unreadable_mapping_files_are_refused_in_one_line(tmp_path):
     deep = tmp_path / "deep.json"
     deep.write_text("[" * 100_000, encoding="utf-8")
-    with pytest.raises(MappingFileError, match="nested too deeply"):
+    with pytest.raises(MappingFileError, match="nested deeper than 64 levels"):
         load_mapping(deep)
     fifo = tmp_path / "pipe.json"
     os.mkfifo(fifo)
@@ -157,8 +162,100 @@ def test_unreadable_mapping_files_are_refused_in_one_line(tmp_path):
         load_mapping(fifo)
     latin = tmp_path / "latin.json"
     latin.write_bytes(b'{"format": "\xe9"}')
-    with pytest.raises(MappingFileError, match="not a readable mapping file"):
+    with pytest.raises(MappingFileError, match=r"latin\.json: not UTF-8 text"):
         load_mapping(latin)
+
+
+HUGE = int("9" * 400)
+
+
+def with_huge_number_at(where: str) -> dict:
+    """The shipped mapping with a 400-digit integer at ``where`` (a field of ``spec``,
+    ``alpha`` or ``meta``)."""
+    doc = shipped_doc()
+    if where == "alpha":
+        doc["alpha"][3][1] = HUGE
+    elif where == "meta":
+        doc["meta"]["training"]["start_speed_mps"] = [HUGE, HUGE]
+    else:
+        doc["spec"][where] = HUGE
+    return doc
+
+
+@pytest.mark.parametrize("where", ["q_alpha", "degree", "elbow", "alpha", "meta"])
+def test_a_400_digit_integer_is_refused_in_one_line(tmp_path, where):
+    """C5: a float() of it raised OverflowError in eval, compare and figure2."""
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(with_huge_number_at(where)), encoding="utf-8")
+    with pytest.raises(MappingFileError) as info:
+        load_mapping(path, Robot())
+    assert str(info.value) == (
+        f"{path}: not readable JSON (an integer of 400 digits); write it with `catchmap learn`"
+    )
+
+
+@pytest.mark.parametrize(
+    ("spec", "pattern"),
+    [
+        # Joints 1 and 3 of the WAM are in line while joint 2 stays at 0: J_c is singular.
+        (
+            {"mapped": [0, 2, 3]},
+            r"spec.mapped \[0, 2, 3\] \(joints 1, 3, 4\) cannot move the catch point in "
+            r"three directions on this arm .*; map joints such as the shipped mappings' "
+            r"\[0, 1, 3\] and learn the mapping again",
+        ),
+        (
+            {"mapped": [0, 1, 2], "elbow": 2},
+            r"spec: the catch point must hang from the elbow's link; learn the mapping again",
+        ),
+    ],
+)
+def test_a_mapping_that_cannot_run_on_the_arm_is_refused_at_load(tmp_path, spec, pattern):
+    """W3: it loaded, then every throw raised LinAlgError (C10: figure2 a traceback)."""
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(changed(**spec)), encoding="utf-8")
+    assert load_mapping(path).spec.mapped == tuple(spec["mapped"]), "well formed as a file"
+    with pytest.raises(MappingFileError, match=pattern) as info:
+        load_mapping(path, Robot())
+    assert str(info.value).startswith(f"{path}: ") and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("mapped", [[1, 2, 3], [3, 1, 0]])
+def test_mapped_joints_that_can_run_still_load(tmp_path, mapped):
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(changed(mapped=mapped)), encoding="utf-8")
+    assert load_mapping(path, Robot()).spec.mapped == tuple(mapped)
+
+
+def test_figure2_refuses_a_degenerate_mapping_in_one_line_and_writes_nothing(tmp_path, capsys):
+    """C10."""
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(changed(mapped=[0, 2, 3])), encoding="utf-8")
+    before = snapshot(tmp_path)
+    argv = ["figure2", "--out", str(tmp_path / "fig"), "--mapping", str(path)]
+    status, _, err = run_in_process(argv, capsys)
+    assert status == 1
+    assert "m.json: spec.mapped [0, 2, 3] (joints 1, 3, 4) cannot" in one_line_refusal(
+        err, "figure2"
+    )
+    assert changed_entries(before, snapshot(tmp_path), outputs=("fig",)) == []
+
+
+@pytest.mark.parametrize("command", ["eval", "compare", "figure2"])
+def test_commands_refuse_a_400_digit_integer_in_one_line(tmp_path, capsys, command):
+    """C5, through the command line: nothing but the named outputs is touched."""
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(with_huge_number_at("q_alpha")), encoding="utf-8")
+    before = snapshot(tmp_path)
+    argv = {
+        "eval": ["eval", "--n", "1", "--vision", "ideal", "--json", str(tmp_path / "r.json")],
+        "compare": ["compare", "--n", "1", "--vision", "ideal", "--out", str(tmp_path / "c")],
+        "figure2": ["figure2", "--out", str(tmp_path / "c")],
+    }[command]
+    status, _, err = run_in_process([*argv, "--mapping", str(path)], capsys)
+    assert status == 1
+    assert "m.json: not readable JSON (an integer of 400 digits)" in one_line_refusal(err, command)
+    assert changed_entries(before, snapshot(tmp_path), outputs=("r.json", "r.jsonl", "c")) == []
 
 
 @pytest.mark.parametrize("profile", ["highspeed", "stock"])
@@ -187,31 +284,32 @@ def test_read_regular_reads_a_file_and_refuses_the_rest(tmp_path):
         read_regular(tmp_path / "tty", 5, CatchmapError)
 
 
-def _ours(path: Path) -> bool:
-    return path.suffix == ".txt"
+def _files(folder: Path) -> dict[str, str]:
+    """A folder's files and their text, catchmap's marker aside."""
+    return {p.name: p.read_text() for p in folder.iterdir() if p.name != MARKER}
 
 
 def test_a_replaced_folder_holds_only_the_new_run(tmp_path):
     out = tmp_path / "out"
-    with replaced_folder(out, _ours) as new:
+    with replaced_folder(out, "test") as new:
         (new / "a.txt").write_text("1")
         (new / "b.txt").write_text("1")
-    with replaced_folder(out, _ours) as new:
+    with replaced_folder(out, "test") as new:
         (new / "a.txt").write_text("2")
-    assert {p.name: p.read_text() for p in out.iterdir()} == {"a.txt": "2"}
+    assert _files(out) == {"a.txt": "2"}
     assert [p.name for p in tmp_path.iterdir()] == ["out"], "no hidden folder left"
 
 
 def test_a_failed_run_leaves_the_old_folder_as_it_was(tmp_path):
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "a.txt").write_text("old")
-    with pytest.raises(RuntimeError), replaced_folder(out, _ours) as new:
+    with replaced_folder(out, "test") as new:
+        (new / "a.txt").write_text("old")
+    with pytest.raises(RuntimeError), replaced_folder(out, "test") as new:
         (new / "a.txt").write_text("half")
         raise RuntimeError("interrupted")
-    assert {p.name: p.read_text() for p in out.iterdir()} == {"a.txt": "old"}
+    assert _files(out) == {"a.txt": "old"}
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
-    with pytest.raises(RuntimeError), replaced_folder(tmp_path / "a" / "b" / "c", _ours):
+    with pytest.raises(RuntimeError), replaced_folder(tmp_path / "a" / "b" / "c", "test"):
         raise RuntimeError("interrupted")
     assert [p.name for p in tmp_path.iterdir()] == ["out"], "no parent folder left either"
 
@@ -221,14 +319,14 @@ def test_a_folder_with_foreign_files_or_above_the_cwd_is_refused(tmp_path, monke
     out.mkdir()
     (out / "keep.md").write_text("mine")
     with pytest.raises(CatchmapError, match=r"holds keep\.md, which catchmap did not write"):
-        check_replaceable(out, _ours)
+        check_folder(out, "test")
     (tmp_path / "file").write_text("x")
     with pytest.raises(CatchmapError, match="is a file; pass a folder"):
-        check_replaceable(tmp_path / "file", _ours)
+        check_folder(tmp_path / "file", "test")
     monkeypatch.chdir(out)
     for folder in (".", "..", str(out)):
         with pytest.raises(CatchmapError, match="holds the current folder"):
-            check_replaceable(folder, _ours)
+            check_folder(folder, "test")
 
 
 def test_throws_command_replaces_its_earlier_run_and_keeps_foreign_folders(tmp_path, capsys):
@@ -236,7 +334,7 @@ def test_throws_command_replaces_its_earlier_run_and_keeps_foreign_folders(tmp_p
     assert main(["throws", "--n", "3", "--seed", "5", "--out", str(out)]) == 0
     assert main(["throws", "--n", "2", "--seed", "6", "--out", str(out)]) == 0
     assert [t.name for t in read_throws(out)] == ["seed6-0000", "seed6-0001"]
-    assert all(written_by_catchmap(p) for p in out.iterdir())
+    assert sorted(_files(out)) == ["seed6-0000.csv", "seed6-0001.csv"]
     (out / "README.md").write_text("my notes")
     before = sorted(p.name for p in out.iterdir())
     capsys.readouterr()

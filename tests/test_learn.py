@@ -10,7 +10,7 @@ from catchmap.__main__ import main
 from catchmap.arm.robot import Robot
 from catchmap.ball.flight import flight_states
 from catchmap.ball.scenarios import generate_throws
-from catchmap.errors import MappingFileError
+from catchmap.errors import InvalidParameter, MappingFileError
 from catchmap.learning.dynamics import BatchDynamics
 from catchmap.learning.learn import LearnConfig, _flights, learn_mapping
 from catchmap.learning.problem import build_problem, fit_scaling, prepare
@@ -25,6 +25,7 @@ from catchmap.mapping.learned import (
 from catchmap.mapping.mapping import Mapping
 from catchmap.mapping.spec import MappingSpec
 from catchmap.mapping.trace import trace_throw
+from hostile import changed, one_line_refusal, run_in_process, snapshot
 
 
 @pytest.fixture(scope="module")
@@ -171,9 +172,9 @@ def test_mapping_file_round_trip_and_refusals(small, tmp_path):
     with pytest.raises(MappingFileError, match="version 99"):
         load_mapping(other)
     (tmp_path / "bad.json").write_text("{not json")
-    with pytest.raises(MappingFileError, match="not a readable mapping file"):
+    with pytest.raises(MappingFileError, match=r"bad\.json: not readable JSON \(Expecting"):
         load_mapping(tmp_path / "bad.json")
-    with pytest.raises(MappingFileError, match="no such mapping file"):
+    with pytest.raises(MappingFileError, match=r"missing\.json: no such file; check the path"):
         load_mapping(tmp_path / "missing.json")
 
 
@@ -237,4 +238,38 @@ def test_learn_refuses_bad_input_in_one_line(tmp_path, capsys):
         main(["figure2", "--mapping", str(tmp_path / "none.json"), "--out", str(tmp_path / "f")])
         == 1
     )
-    assert "no such mapping file" in capsys.readouterr().err
+    assert "none.json: no such file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "pattern"),
+    [
+        ("degree", 99, r"degree \(--degree\) must be an integer in \[2, 12\], got 99 "),
+        ("degree", 4.0, r"degree \(--degree\) must be an integer .*got 4.0 \(a number\)"),
+        ("n_train", 10**12, r"n_train \(--n\) must be an integer in \[3, 1000\]"),
+        ("n_heldout", 10**6, r"n_heldout \(--heldout\) must be an integer in \[0, 2000\]"),
+        ("seed", -1, r"seed \(--seed\) must be an integer in \[0, 9223372036854775807\]"),
+        ("stride", 0, r"stride must be an integer in \[1, 100\]"),
+        ("margin", float("nan"), r"margin must be a finite number in \[0.01, 1\], got NaN"),
+        ("profile", "fast", r"profile \(--profile\) must be one of highspeed, stock"),
+    ],
+)
+def test_learn_config_refuses_what_it_cannot_learn_before_any_work(field, value, pattern):
+    """C9: `learn --degree 99` allocated 195 GiB after 39 s; mapping files cap N at 12."""
+    with pytest.raises(InvalidParameter, match=pattern) as info:
+        LearnConfig(**{field: value})
+    assert "\n" not in str(info.value)
+
+
+def test_learn_command_refuses_a_degree_beyond_mapping_files_in_one_line(tmp_path, capsys):
+    with pytest.raises(InvalidParameter, match=r"degree N must be in \[2, 12\], got 13"):
+        MappingSpec(degree=13)
+    before = snapshot(tmp_path)
+    argv = ["learn", "--degree", "99", "--out", str(tmp_path / "m.json")]
+    status, _, err = run_in_process(argv, capsys)
+    assert status == 1
+    assert one_line_refusal(err, "learn").endswith(
+        "degree (--degree) must be an integer in [2, 12], got 99 (an integer); mapping files "
+        "cap it (the paper's N is 4)"
+    )
+    assert changed(before, snapshot(tmp_path)) == []

@@ -1,6 +1,7 @@
 """Real recorded throws: the Qualisys reader, flight cutting, placement, prediction."""
 
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -10,16 +11,21 @@ from catchmap.__main__ import main
 from catchmap.arm.robot import Robot
 from catchmap.ball.flight import flight_states
 from catchmap.ball.mocap import (
+    _parabola_rms,
+    cut_flights,
     flights_in,
     flights_of,
+    link_tracks,
     place_toward,
     prediction_errors,
     read_qualisys_tsv,
 )
-from catchmap.ball.throw_file import read_throws, write_throw
+from catchmap.ball.throw_file import read_throws
 from catchmap.errors import ThrowFileError
+from catchmap.files import MARKER
 from catchmap.mapping.mapping import Mapping
 from catchmap.mapping.trace import trace_throw
+from hostile import changed, one_line_refusal, run_in_process, snapshot
 
 DATA = Path(__file__).parent / "data" / "mocap_one_throw.tsv"
 
@@ -121,10 +127,13 @@ def _with_cell(row: int, column: int, text: str) -> list[str]:
         (_lines()[: _frame_line() + 1], r"has a Frame line but no frames"),
         (
             _with_header("FREQUENCY", "300 Hz"),
-            r"FREQUENCY '300 Hz' is not a number; write the frame rate in \[Hz\] alone",
+            r"FREQUENCY: '300 Hz' is not a number; write the frame rate in \[Hz\] alone",
         ),
-        (_with_header("FREQUENCY", "0"), r"FREQUENCY 0 is not a frame rate; it must be in"),
-        (_with_header("FREQUENCY", "nan"), r"FREQUENCY nan is not a frame rate"),
+        (
+            _with_header("FREQUENCY", "0"),
+            r"FREQUENCY: '0' is not a finite number in \[1, 100000\]; write the frame rate",
+        ),
+        (_with_header("FREQUENCY", "nan"), r"FREQUENCY: 'nan' is not a finite number"),
         (
             _with_header("FREQUENCY", "30"),
             r"FREQUENCY is 30 Hz but the frames are 0.00333 s apart \(300(\.\d)? Hz\)",
@@ -220,17 +229,281 @@ def test_target_is_checked_before_anything_is_written(tmp_path, capsys):
 
 def test_a_rerun_replaces_the_earlier_run_and_refuses_files_it_did_not_write(tmp_path, capsys):
     out = tmp_path / "out"
+    earlier = tmp_path / "earlier.tsv"
+    earlier.write_bytes(DATA.read_bytes())
+    assert main(["mocap", str(earlier), str(DATA), "--out", str(out)]) == 0
+    assert len(read_throws(out / "raw")) == 2, "an earlier run with one flight more"
     assert main(["mocap", str(DATA), "--out", str(out)]) == 0
-    first = {p.relative_to(out): p.read_bytes() for p in out.rglob("*.csv")}
-    (stale,) = read_throws(out / "raw")
-    write_throw(out / "raw" / "old-flight07.csv", stale)  # an earlier run's extra flight
-    assert main(["mocap", str(DATA), "--out", str(out)]) == 0
-    assert {p.relative_to(out): p.read_bytes() for p in out.rglob("*.csv")} == first
-    assert not list(tmp_path.rglob(".*")), "no temporary folder left"
+    assert [t.name for t in read_throws(out / "raw")] == ["mocap_one_throw-flight00"]
+    leftovers = [p for p in tmp_path.rglob(".*") if p.name != MARKER]
+    assert not leftovers, "no temporary folder left"
     (out / "placed" / "notes.txt").write_text("mine")
     capsys.readouterr()
     assert main(["mocap", str(DATA), "--out", str(out)]) == 1
     err = capsys.readouterr().err
     assert "holds notes.txt, which catchmap did not write" in err and "\n" not in err.strip()
     assert (out / "placed" / "notes.txt").read_text() == "mine"
-    assert len(list((out / "raw").iterdir())) == 1
+    assert [t.name for t in read_throws(out / "raw")] == ["mocap_one_throw-flight00"]
+
+
+def _frame_cells(labelled: list[str], unlabelled: int) -> str:
+    names = labelled + [""] * unlabelled
+    return "\t".join(["Frame", "Time", *(f"{n} {axis}" for n in names for axis in "XYZ")])
+
+
+def _recording_text(frames: int, markers: int, seed: int = 0, balls: int = 3) -> str:
+    """A Qualisys TSV of ``markers`` unlabelled markers at 300 Hz [mm]: ``balls`` of them in
+    flight, the others scattered anew each frame, slots shuffled, one in ten empty."""
+    rng = np.random.default_rng(seed)
+    p0 = rng.uniform(-1000.0, 1000.0, (balls, 3))
+    v0 = np.column_stack([rng.uniform(-3000.0, 3000.0, (balls, 2)), np.full(balls, 4000.0)])
+    lines = ["FREQUENCY\t300", "MARKER_NAMES\t", _frame_cells([], markers)]
+    for f in range(frames):
+        t = f / 300.0
+        p = rng.uniform(-1500.0, 1500.0, (markers, 3))
+        p[:balls] = p0 + v0 * t - [0.0, 0.0, 0.5 * 9810.0 * t**2]
+        p = p[rng.permutation(markers)]
+        p[rng.random(markers) < 0.1] = 0.0
+        lines.append(f"{f + 1}\t{t:.5f}\t" + "\t".join(f"{v:.3f}" for v in p.ravel()))
+    return "\n".join(lines) + "\n"
+
+
+def _frequency_and_times(rate: str, scale: float) -> list[str]:
+    """DATA with FREQUENCY ``rate`` and each frame's time ``scale`` times its index."""
+    lines = _with_header("FREQUENCY", rate)
+    k = _frame_line()
+    for i in range(k + 1, len(lines)):
+        cells = lines[i].split("\t")
+        cells[1] = repr((i - k) * scale)
+        lines[i] = "\t".join(cells)
+    return lines
+
+
+@pytest.mark.parametrize(
+    ("lines", "pattern"),
+    [
+        # C6: the Time column agreeing with it, linking overflowed ((gap * dt) ** 2).
+        (
+            _frequency_and_times("1e-300", 1e300),
+            r"FREQUENCY: '1e-300' is not a finite number in \[1, 100000\]",
+        ),
+        (
+            _frequency_and_times("0.5", 2.0),
+            r"FREQUENCY: '0.5' is not a finite number in \[1, 100000\]",
+        ),
+        (
+            _with_cell(5, 21, "1e300"),
+            rf"line {_frame_line() + 7} column 22: '1e300' is not a finite number in "
+            r"\[-100000, 100000\]; a cell holds a marker coordinate in \[mm\], or nothing",
+        ),
+        (
+            _with_cell(5, 1, "1e300"),
+            rf"line {_frame_line() + 7} column 2: '1e300' is not a finite number in \[0, 1e\+06\]",
+        ),
+        (_with_cell(5, 0, "-1"), rf"line {_frame_line() + 7} column 1: '-1' is not a finite"),
+    ],
+)
+def test_numbers_beyond_their_bounds_are_refused_in_one_line(tmp_path, capsys, lines, pattern):
+    bad = _write(tmp_path / "bad.tsv", lines)
+    with pytest.raises(ThrowFileError, match=pattern) as info:
+        read_qualisys_tsv(bad)
+    assert str(info.value).startswith(str(bad)) and "\n" not in str(info.value)
+    before = snapshot(tmp_path)
+    status, _, err = run_in_process(["mocap", str(bad), "--out", str(tmp_path / "out")], capsys)
+    assert status == 1 and str(info.value) in one_line_refusal(err, "mocap")
+    assert changed(before, snapshot(tmp_path)) == []
+
+
+_NAMES = [f"base_{k}" for k in range(1, 7)]
+
+
+def _with_frame_line(line: str) -> list[str]:
+    lines = _lines()
+    lines[_frame_line()] = line
+    return lines
+
+
+@pytest.mark.parametrize(
+    ("lines", "pattern"),
+    [
+        (
+            _with_header("MARKER_NAMES", "\t".join([*_NAMES, "base_7"])),
+            r"MARKER_NAMES lists \['base_1', 'base_2', 'base_3', 'base_4', … \(7\)\] but the "
+            r"Frame line's labelled markers are \['base_1', .* … \(6\)\]; the header and the "
+            r"columns must agree, export the recording again",
+        ),
+        (_with_header("MARKER_NAMES", "\t".join(_NAMES[:5])), r"MARKER_NAMES lists .* \(5\)\]"),
+        (
+            _with_header("MARKER_NAMES", "\t".join(["floor", *_NAMES[1:]])),
+            r"MARKER_NAMES lists \['floor', ",
+        ),
+        (
+            _with_frame_line(_frame_cells(_NAMES, 6).replace("base_2 Z", "base_3 Z")),
+            rf"line {_frame_line() + 1} columns 6-8: \['base_2 X', 'base_2 Y', 'base_3 Z'\] are "
+            r"not one marker's '<name> X', '<name> Y', '<name> Z'",
+        ),
+        (
+            _with_frame_line(_frame_cells(_NAMES[:5], 1) + "\tbase_6 X\tbase_6 Y\tbase_6 Z"),
+            r"labelled marker 'base_6' comes after unlabelled ones",
+        ),
+        (
+            _with_frame_line(_frame_cells(_NAMES, 6).replace("Time", "Time\tStatus")),
+            r"the Frame line has 39 columns, not Frame, Time and whole x, y, z triplets",
+        ),
+    ],
+)
+def test_marker_names_that_disagree_with_the_columns_are_refused(tmp_path, lines, pattern):
+    """W4: a sixth name too many took an unlabelled ball's slot for a fixed marker."""
+    bad = _write(tmp_path / "bad.tsv", lines)
+    with pytest.raises(ThrowFileError, match=pattern) as info:
+        read_qualisys_tsv(bad)
+    assert str(info.value).startswith(str(bad)) and "\n" not in str(info.value)
+
+
+def test_the_frame_line_names_the_labelled_markers_without_marker_names(tmp_path):
+    lines = [line for line in _lines() if not line.startswith("MARKER_NAMES\t")]
+    rec = read_qualisys_tsv(_write(tmp_path / "no_names.tsv", lines))
+    np.testing.assert_array_equal(rec.points, read_qualisys_tsv(DATA).points)
+
+
+def _linked_pairwise(rec, gate_m=0.12, max_gap=15):
+    """The linking as it was: every live track against every point, one pair at a time."""
+    dt = 1.0 / rec.rate_hz
+    n = len(rec.t_s)
+    tracks = []
+    for f in range(n):
+        pts = [p for p in rec.points[f] if np.all(np.isfinite(p))]
+        used = set()
+        for tr in tracks:
+            if not tr["alive"]:
+                continue
+            gap = f - tr["last"]
+            pred = tr["p"] + tr["v"] * gap * dt + np.array([0, 0, -0.5 * 9.81 * (gap * dt) ** 2])
+            best, dist = None, gate_m * max(1, gap) ** 0.5
+            for j, p in enumerate(pts):
+                d = np.linalg.norm(p - pred)
+                if j not in used and d < dist:
+                    best, dist = j, d
+            if best is not None:
+                used.add(best)
+                p = pts[best]
+                tr["v"] = (p - tr["p"]) / (gap * dt) if gap > 0 else tr["v"]
+                tr["p"], tr["last"] = p, f
+                tr["frames"].append((f, p))
+            elif gap > max_gap:
+                tr["alive"] = False
+        for j, p in enumerate(pts):
+            if j not in used:
+                tracks.append(
+                    {"p": p, "v": np.zeros(3), "last": f, "alive": True, "frames": [(f, p)]}
+                )
+    out = []
+    for tr in tracks:
+        if len(tr["frames"]) >= 10:
+            arr = np.full((n, 3), np.nan)
+            for f, p in tr["frames"]:
+                arr[f] = p
+            out.append(arr)
+    return out
+
+
+def _cut_one_fit_at_a_time(rec, track, rms_m=0.006, min_duration_s=0.2, min_speed=1.5):
+    """The flight cutting as it was: a least-squares fit per sample and start."""
+    valid = np.where(np.all(np.isfinite(track), axis=1))[0]
+    cuts, i = [], 0
+    while i < len(valid) - 10:
+        j = i + 10
+        if _parabola_rms(rec.t_s[valid[i:j]], track[valid[i:j]]) > rms_m:
+            i += 1
+            continue
+        while (
+            j < len(valid)
+            and valid[j] - valid[j - 1] <= 15
+            and _parabola_rms(rec.t_s[valid[i : j + 1]], track[valid[i : j + 1]]) <= rms_m
+        ):
+            j += 1
+        t = rec.t_s[valid[i] : valid[j - 1] + 1]
+        speed = np.linalg.norm(track[valid[j - 1]] - track[valid[i]]) / max(t[-1] - t[0], 1e-9)
+        if t[-1] - t[0] >= min_duration_s and speed >= min_speed:
+            cuts.append((valid[i], valid[j - 1]))
+            i = j
+        else:
+            i += 1
+    return cuts
+
+
+@pytest.fixture(scope="module")
+def crowded(tmp_path_factory):
+    """Three balls among 30 unlabelled markers, 100 frames."""
+    path = tmp_path_factory.mktemp("crowded") / "crowded.tsv"
+    path.write_text(_recording_text(100, 30, seed=3), encoding="utf-8")
+    return read_qualisys_tsv(path)
+
+
+@pytest.mark.parametrize("which", ["data", "crowded"])
+def test_linking_and_cutting_give_what_pair_by_pair_gave(crowded, which):
+    rec = read_qualisys_tsv(DATA) if which == "data" else crowded
+    tracks = link_tracks(rec)
+    reference = _linked_pairwise(rec)
+    assert len(tracks) == len(reference) > 0
+    for a, b in zip(tracks, reference, strict=True):
+        np.testing.assert_array_equal(a, b)
+    n_flights = 0
+    for track in tracks:
+        flights = cut_flights(rec, track)
+        expected = [(b - a + 1, track[a].tolist()) for a, b in _cut_one_fit_at_a_time(rec, track)]
+        assert [(len(f.t_s), f.p_world[0].tolist()) for f in flights] == expected
+        n_flights += len(flights)
+    assert n_flights >= 1
+
+
+def test_fits_answer_as_the_least_squares_fit_does_even_at_the_threshold():
+    from catchmap.ball.mocap import _fits
+
+    rng = np.random.default_rng(7)
+    t = np.arange(200) / 300.0 + 5.0
+    p = np.column_stack([1.0 + 2.0 * t, 0.5 * t, 3.0 * t - 4.905 * t**2])
+    p += rng.normal(0.0, 0.004, p.shape)
+    ends = np.arange(12, 201)
+    exact = np.array([_parabola_rms(t[2:e], p[2:e]) for e in ends])
+    for rms_m in (0.003, 0.004, float(exact[50]), float(np.nextafter(exact[50], 0.0))):
+        np.testing.assert_array_equal(_fits(t, p, 2, ends, rms_m), exact <= rms_m)
+
+
+def test_linking_a_crowded_recording_costs_one_distance_array_a_frame(crowded, monkeypatch):
+    """H5: 100 unlabelled markers took 0.35 s a frame, a distance per track and point."""
+    calls = []
+    norm = np.linalg.norm
+    monkeypatch.setattr(np.linalg, "norm", lambda *a, **k: calls.append(1) or norm(*a, **k))
+    link_tracks(crowded)
+    assert len(calls) <= len(crowded.t_s)
+
+
+def test_a_recording_beyond_the_work_bound_is_refused_in_one_line(tmp_path, monkeypatch):
+    import catchmap.ball.mocap as mocap
+
+    path = tmp_path / "crowd.tsv"
+    path.write_text(_recording_text(30, 100), encoding="utf-8")
+    monkeypatch.setattr(mocap, "MAX_MARKER_SAMPLES", 2000)
+    with pytest.raises(ThrowFileError) as info:
+        read_qualisys_tsv(path)
+    assert re.fullmatch(
+        rf"{re.escape(str(path))}: 2,\d\d\d unlabelled marker positions are more than the "
+        r"2,000 one recording may hold \(linking them into tracks would take minutes\); cut "
+        r"the recording into parts or export fewer markers",
+        str(info.value),
+    )
+    monkeypatch.setattr(mocap, "MAX_FRAMES", 20)
+    with pytest.raises(ThrowFileError, match=r"30 frames are more than the 20 one recording"):
+        read_qualisys_tsv(path)
+
+
+def test_a_long_recording_shows_its_progress(crowded, capsys, monkeypatch):
+    import catchmap.ball.mocap as mocap
+
+    flights_of(crowded)
+    assert "linking markers" not in capsys.readouterr().err
+    monkeypatch.setattr(mocap, "PROGRESS_SAMPLES", 100)
+    flights_of(crowded)
+    err = capsys.readouterr().err
+    assert "crowded: linking markers" in err and "crowded: cutting flights" in err

@@ -12,7 +12,7 @@ import pytest
 from catchmap.ball import throw_file
 from catchmap.ball.throw import Throw
 from catchmap.ball.throw_file import MIN_SAMPLES, read_throw, read_throws, write_throw
-from catchmap.errors import ThrowFileError
+from catchmap.errors import CatchmapError, ThrowFileError
 
 
 def make_throw(n: int = 30, seed: int = 0) -> Throw:
@@ -127,20 +127,19 @@ def test_byte_order_mark_is_accepted(tmp_path: Path) -> None:
         ),
         (["t,x,y,z", *rows(3), "0.03"], r"line 5: 1 cell\(s\)"),
         (["t,x,y,z", *rows(2), ",1,2,3"], r"line 4: the time cell is empty"),
-        (["t,x,y,z", *rows(2), "0.02,1,abc,3"], r"line 4: y cell 'abc' is not a number"),
-        (["t,x,y,z", "zero,1,2,3"], r"line 2: t cell 'zero' is not a number"),
+        (["t,x,y,z", *rows(2), "0.02,1,abc,3"], r"line 4: y cell: 'abc' is not a number"),
+        (["t,x,y,z", "zero,1,2,3"], r"line 2: t cell: 'zero' is not a number"),
         (
             ["t,x,y,z", *rows(4), "0.04,nan,1,1"],
-            r"line 6: x cell 'nan' is not finite; .*"
-            r"missing sample is a row with its time and empty x,y,z",
+            r"line 6: x cell: 'nan' is not a finite number in \[-inf, inf\]; write numbers "
+            r"only \(a missing sample is a row with its time and empty x,y,z",
         ),
-        (["t,x,y,z", *rows(4), "0.04,1,-inf,1"], r"line 6: y cell '-inf' is not finite"),
+        (["t,x,y,z", *rows(4), "0.04,1,-inf,1"], r"line 6: y cell: '-inf' is not a finite number"),
         (
             ["t,x,y,z", *rows(4), "0.04,1,1,Infinity"],
-            r"line 6: z cell 'Infinity' is not "
-            r"finite",
+            r"line 6: z cell: 'Infinity' is not a finite number",
         ),
-        (["t,x,y,z", *rows(4), "NaN,,,"], r"line 6: t cell 'NaN' is not finite"),
+        (["t,x,y,z", *rows(4), "NaN,,,"], r"line 6: t cell: 'NaN' is not a finite number"),
         (
             ["t,x,y,z", *rows(6), "0.013,1,1,1"],
             r"line 8: time 0.013 is not after the "
@@ -149,7 +148,10 @@ def test_byte_order_mark_is_accepted(tmp_path: Path) -> None:
         (["t,x,y,z", *rows(6), "0.05,,,"], r"line 8: time 0.05 is not after"),
         (["t,x,y,z", *rows(3), "", *rows(3, start=3)], r"line 5: blank line between samples"),
         (["t,x,y,z", *rows(3), "# note"], r"line 5: comments \('#'\) are allowed only before"),
-        (["# aim: 1 2", "t,x,y,z", *rows()], r"line 1: aim comment '1 2' is not three finite"),
+        (
+            ["# aim: 1 2", "t,x,y,z", *rows()],
+            r"line 1: aim comment '1 2' is not three numbers; write '# aim: x y z' in \[m\]",
+        ),
         (["# aim: 1 2 inf", "t,x,y,z", *rows()], r"line 1: aim comment"),
         (["t,x,y,z"], rf"has 0 valid sample\(s\) but a throw needs at least {MIN_SAMPLES}"),
         (
@@ -223,7 +225,7 @@ def test_write_refuses_infinite_aim(tmp_path: Path) -> None:
 
 
 def test_write_into_missing_directory_is_refused(tmp_path: Path) -> None:
-    with pytest.raises(ThrowFileError, match=r"cannot be written \(No such file"):
+    with pytest.raises(CatchmapError, match=r"a\.csv: its folder .*no does not exist; create it"):
         write_throw(tmp_path / "no" / "a.csv", make_throw())
 
 
@@ -398,9 +400,48 @@ def test_write_refuses_a_throw_that_would_not_read_back_as_a_flight(tmp_path: Pa
     assert not list(tmp_path.iterdir())
 
 
-def test_written_by_catchmap_knows_its_own_files(tmp_path: Path) -> None:
-    write_throw(tmp_path / "ours.csv", make_throw())
-    write_lines(tmp_path / "theirs.csv", ["t,x,y,z", *rows()])
-    os.mkfifo(tmp_path / "pipe.csv")
-    owned = {p.name: throw_file.written_by_catchmap(p) for p in tmp_path.iterdir()}
-    assert owned == {"ours.csv": True, "theirs.csv": False, "pipe.csv": False}
+@pytest.mark.parametrize(
+    ("names", "shown"),
+    [
+        (("a.csv", "a.CSV"), r"'a.CSV' and 'a.csv' give one throw name \('a', ignoring case\)"),
+        (("Throw.csv", "throw.csv"), r"'Throw.csv' and 'throw.csv' give one throw name \('throw'"),
+        (("caf\u00e9.csv", "cafe\u0301.csv"), r"give one throw name \('caf\u00e9'"),  # NFC, NFD
+    ],
+)
+def test_two_files_of_one_throw_name_are_refused(tmp_path: Path, names, shown: str) -> None:
+    """W5: one trace overwrote the other, and both had one noise seed (crc32 of the name)."""
+    for k, name in enumerate(names):
+        write_throw(tmp_path / name, make_throw(seed=k))
+    with pytest.raises(ThrowFileError, match=shown) as info:
+        read_throws(tmp_path)
+    message = str(info.value)
+    assert message.startswith(f"{tmp_path}: ") and "\n" not in message
+    assert message.endswith("rename or remove one")
+
+
+@pytest.mark.parametrize(
+    ("aim", "pattern"),
+    [
+        ("1e300 0 0", r"aim comment '1e300 0 0': 1e\+300 m is farther than 100 m from the world"),
+        ("450 100 900", r"aim comment '450 100 900': 900 m .*look like millimetres"),
+        ("0.4 x 0.9", r"line 1: aim comment: 'x' is not a number; write '# aim: x y z' in \[m\]"),
+        ("0.4 1e999 0.9", r"aim comment: '1e999' is not a finite number"),
+    ],
+)
+def test_an_aim_beyond_the_bounds_of_positions_is_refused(tmp_path: Path, aim, pattern) -> None:
+    """W6: an aim of 1e300 was accepted; aims are bounded as positions are."""
+    path = write_lines(tmp_path / "aim.csv", [f"# aim: {aim}", "t,x,y,z", *flight_rows()])
+    message = refusal(path, pattern)
+    assert message.startswith(f"{path} line 1: ")
+
+
+def test_a_path_that_is_not_printable_is_quoted_so_the_message_stays_one_line(
+    tmp_path: Path,
+) -> None:
+    folder = tmp_path / "two\nlines"
+    folder.mkdir()
+    write_lines(folder / "bad.csv", ["t,x,y,z", *rows(2)])
+    with pytest.raises(ThrowFileError) as info:
+        read_throws(folder)
+    assert "\n" not in str(info.value)
+    assert str(info.value).startswith(repr(str(folder / "bad.csv")))

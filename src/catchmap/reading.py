@@ -71,16 +71,12 @@ def parse_json(text: str, where: str, error: type[Exception], fix: str):
         if "[" in text or "{" in text:
             if text.count("[") + text.count("{") > MAX_DEPTH and _depth(text) > MAX_DEPTH:
                 raise _Refused(f"nested deeper than {MAX_DEPTH} levels")
-        return json.loads(
-            text, parse_int=_int, parse_float=_float, parse_constant=_constant
-        )
+        return json.loads(text, parse_int=_int, parse_float=_float, parse_constant=_constant)
     except (_Refused, json.JSONDecodeError, RecursionError) as exc:
         raise error(f"{where}: not readable JSON ({exc}); {fix}") from None
 
 
-def load_json(
-    path: str | os.PathLike[str], max_bytes: int, error: type[Exception], fix: str
-):
+def load_json(path: str | os.PathLike[str], max_bytes: int, error: type[Exception], fix: str):
     """The JSON value of a small regular file (see `catchmap.files.read_regular`).
 
     Raises:

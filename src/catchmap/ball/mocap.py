@@ -7,6 +7,11 @@ millimetres; which unlabelled slot holds which ball changes from frame to frame.
 links the unlabelled points into tracks (nearest neighbour with a ballistic prediction),
 cuts the tracks into free flights (segments a drag-free parabola fits within a few
 millimetres), and places flights in the robot's scene with an explicit rigid transform.
+
+Every number is bounded as it is read (`catchmap.reading.parse_float` names a refused cell):
+the frame rate, the Time column, marker positions within `MAX_EXTENT_MM`; and so is the
+work: a recording holds at most `MAX_FRAMES` frames and `MAX_MARKER_SAMPLES` unlabelled
+marker positions, and long ones show their progress.
 """
 
 from __future__ import annotations
@@ -18,8 +23,10 @@ from pathlib import Path
 import numpy as np
 
 from catchmap.ball.throw import Throw
+from catchmap.ball.throw_file import MAX_EXTENT_M
 from catchmap.errors import ThrowFileError
 from catchmap.files import read_regular
+from catchmap.reading import parse_float
 
 G = 9.81
 
@@ -27,8 +34,33 @@ G = 9.81
 MAX_TSV_BYTES = 256 * 2**20
 """Largest motion-capture file [bytes]: about half an hour at 300 Hz with 24 markers."""
 
-MAX_RATE_HZ = 100_000.0
-"""Highest frame rate [Hz] a FREQUENCY line may give."""
+MIN_RATE_HZ, MAX_RATE_HZ = 1.0, 100_000.0
+"""Range of the frame rate [Hz] a FREQUENCY line may give; motion capture records at 50 Hz
+or more."""
+
+MAX_TIME_S = 1e6
+"""Latest time [s] of the Time column (11 days); a recording lasts minutes."""
+
+MAX_FRAME_NUMBER = 1e9
+"""Largest frame number (a month at 300 Hz)."""
+
+MAX_EXTENT_MM = 1000.0 * MAX_EXTENT_M
+"""Largest |x|, |y| or |z| of a marker [mm]: what a throw file may hold, in millimetres."""
+
+MAX_FRAMES = 1_000_000
+"""Most frames a recording may hold (55 min at 300 Hz): linking costs about 50 µs a frame."""
+
+MAX_MARKER_SAMPLES = 1_000_000
+"""Most unlabelled marker positions (frames times the unlabelled markers seen in each) a
+recording may hold: linking them into tracks costs 50 to 80 µs each among 100 markers in
+every frame (the worst measured), so a recording is linked within a minute or so; the
+recordings of ``shared/data/mocap`` hold at most 25,000."""
+
+PROGRESS_SAMPLES = 50_000
+"""From this many unlabelled marker slots times frames, `flights_of` shows its progress."""
+
+_MIN_TRACK = 10
+"""Fewest points of a track `link_tracks` returns; a flight needs more."""
 
 
 @dataclass(frozen=True)
@@ -53,11 +85,19 @@ def read_qualisys_tsv(path: str | Path) -> Recording:
     inside it, or inside a triplet) is dropped with a note, so that no complete frame is
     lost. Anything else is refused.
 
+    The Frame line names its columns: Frame, Time, then an x, y, z triplet per marker,
+    ``<name> X``, ``<name> Y``, ``<name> Z``, the labelled markers (fixed ones) first and the
+    unlabelled ones (name empty) after them; MARKER_NAMES, where given, names the labelled
+    ones in the same order.
+
     Raises:
         ThrowFileError: one line naming the file (and the line) and the fix: not a regular
-            file or too large, no FREQUENCY or Frame line, a FREQUENCY that is not a
-            positive number of [Hz] or disagrees with the Time column, no frame, a cell that
-            is not a number, a damaged row, or time not increasing.
+            file or too large, no FREQUENCY or Frame line, a FREQUENCY that is not a number
+            of [Hz] in [`MIN_RATE_HZ`, `MAX_RATE_HZ`] or disagrees with the Time column,
+            marker columns that are not triplets or disagree with MARKER_NAMES, more than
+            `MAX_FRAMES` frames or `MAX_MARKER_SAMPLES` unlabelled marker positions, no
+            frame, a cell that is not a number or out of its range, a damaged row, or time
+            not increasing.
     """
     path = Path(path)
     lines, ends_cleanly = _tsv_lines(path)
@@ -72,13 +112,20 @@ def read_qualisys_tsv(path: str | Path) -> Recording:
     if start is None or "FREQUENCY" not in header:
         raise ThrowFileError(f"{path}: not a Qualisys TSV file (no FREQUENCY or Frame line)")
     rate_hz = _frequency(path, header["FREQUENCY"])
-    labelled = len([c for c in header.get("MARKER_NAMES", "").split("\t") if c.strip()])
-    data, numbers, notes = _frames(path, lines, start, 2 + 3 * labelled, ends_cleanly)
-    _check_times(path, data[:, 1], numbers, rate_hz)
+    labelled = _labelled_markers(path, start + 1, _cells(lines[start]), header)
     first = 2 + 3 * labelled
+    data, numbers, notes = _frames(path, lines, start, first, ends_cleanly)
+    _check_times(path, data[:, 1], numbers, rate_hz)
     k = (data.shape[1] - first) // 3
     points = data[:, first : first + 3 * k].reshape(len(data), k, 3) / 1000.0
     points[np.any(np.isnan(points), axis=2) | np.all(points == 0.0, axis=2)] = np.nan
+    seen = int(np.count_nonzero(~np.isnan(points[..., 0])))
+    if seen > MAX_MARKER_SAMPLES:
+        raise ThrowFileError(
+            f"{path}: {seen:,} unlabelled marker positions are more than the "
+            f"{MAX_MARKER_SAMPLES:,} one recording may hold (linking them into tracks would "
+            "take minutes); cut the recording into parts or export fewer markers"
+        )
     return Recording(path.stem, data[:, 1], points, rate_hz, tuple(notes))
 
 
@@ -99,33 +146,72 @@ def _tsv_lines(path: Path) -> tuple[list[str], bool]:
 
 def _frequency(path: Path, value: str) -> float:
     """The frame rate [Hz] of a FREQUENCY line's value, checked."""
-    try:
-        rate_hz = float(value.strip())
-    except ValueError:
+    return parse_float(
+        value.strip(),
+        f"{path}: FREQUENCY",
+        MIN_RATE_HZ,
+        MAX_RATE_HZ,
+        ThrowFileError,
+        "write the frame rate in [Hz] alone, as Qualisys does ('FREQUENCY<tab>300')",
+    )
+
+
+def _labelled_markers(path: Path, number: int, columns: list[str], header: dict) -> int:
+    """How many labelled markers lead the Frame line's triplets, checked against the
+    triplets' names and MARKER_NAMES."""
+    where = f"{path} line {number}"
+    again = "export the recording again"
+    if [c.strip() for c in columns[:2]] != ["Frame", "Time"] or (len(columns) - 2) % 3:
         raise ThrowFileError(
-            f"{path}: FREQUENCY {value.strip()!r} is not a number; write the frame rate in "
-            "[Hz] alone, as Qualisys does ('FREQUENCY<tab>300')"
-        ) from None
-    if not 0.0 < rate_hz <= MAX_RATE_HZ:
-        raise ThrowFileError(
-            f"{path}: FREQUENCY {value.strip()} is not a frame rate; it must be in "
-            f"(0, {MAX_RATE_HZ:g}] Hz"
+            f"{where}: the Frame line has {len(columns)} columns, not Frame, Time and whole "
+            f"x, y, z triplets; {again}"
         )
-    return rate_hz
+    names = []
+    for c in range(2, len(columns), 3):
+        triplet = columns[c : c + 3]
+        stems = {cell[:-1].strip() for cell in triplet}
+        if [cell[-1:] for cell in triplet] != ["X", "Y", "Z"] or len(stems) != 1:
+            raise ThrowFileError(
+                f"{where} columns {c + 1}-{c + 3}: {_listed(triplet)} are not one marker's "
+                f"'<name> X', '<name> Y', '<name> Z'; {again}"
+            )
+        names.append(stems.pop())
+    labelled = next((k for k, name in enumerate(names) if not name), len(names))
+    if any(names[labelled:]):
+        name = next(name for name in names[labelled:] if name)
+        raise ThrowFileError(
+            f"{where}: labelled marker {name[:40]!r} comes after unlabelled ones; the labelled "
+            f"markers lead the triplets, {again}"
+        )
+    if "MARKER_NAMES" in header:
+        listed = [c.strip() for c in header["MARKER_NAMES"].split("\t") if c.strip()]
+        if listed != names[:labelled]:
+            raise ThrowFileError(
+                f"{path}: MARKER_NAMES lists {_listed(listed)} but the Frame line's labelled "
+                f"markers are {_listed(names[:labelled])}; the header and the columns must "
+                f"agree, {again}"
+            )
+    return labelled
+
+
+def _listed(texts: list[str]) -> str:
+    """A few names for a message, quoted and cut short: ``['a', 'b', … (12)]``."""
+    shown = ", ".join(repr(t[:40]) for t in texts[:4])
+    return f"[{shown}, … ({len(texts)})]" if len(texts) > 4 else f"[{shown}]"
 
 
 def _frames(path: Path, lines: list[str], start: int, first: int, ends_cleanly: bool):
     """The frames' cells after the Frame line, shape (n, width) with NaN for empty cells;
     the line number of each; notes on a cut last row."""
     width = len(_cells(lines[start]))
-    if width < first or (width - first) % 3:
-        raise ThrowFileError(
-            f"{path} line {start + 1}: the Frame line has {width} columns, not frame, time, "
-            f"{(first - 2) // 3} labelled markers and whole x, y, z triplets; export it again"
-        )
     body = [(n, line) for n, line in enumerate(lines[start + 1 :], start + 2) if line.strip()]
     if not body:
         raise ThrowFileError(f"{path}: has a Frame line but no frames; export it with its data")
+    if len(body) > MAX_FRAMES:
+        raise ThrowFileError(
+            f"{path}: {len(body):,} frames are more than the {MAX_FRAMES:,} one recording may "
+            "hold; cut the recording into parts"
+        )
     rows, numbers, notes = [], [], []
     for number, line in body:
         cells = _cells(line)
@@ -147,7 +233,13 @@ def _frames(path: Path, lines: list[str], start: int, first: int, ends_cleanly: 
         numbers.append(number)
     if not rows:
         raise ThrowFileError(f"{path}: holds no complete frame; export it with its data")
-    return np.array(rows), numbers, notes
+    data = np.array(rows)
+    far = np.abs(data[:, 2:]) > MAX_EXTENT_MM  # NaN (no marker) is not far
+    if far.any():
+        r, j = np.argwhere(far)[0]
+        cell = _cells(lines[numbers[r] - 1])[j + 2]
+        _cell(path, numbers[r], j + 2, cell)
+    return data, numbers, notes
 
 
 def _cells(line: str) -> list[str]:
@@ -158,31 +250,51 @@ def _cells(line: str) -> list[str]:
     return cells
 
 
+_COLUMNS = (
+    (0.0, MAX_FRAME_NUMBER, "every frame needs its frame number and time"),
+    (0.0, MAX_TIME_S, "the Time column holds [s] since the recording started"),
+    (-MAX_EXTENT_MM, MAX_EXTENT_MM, "a cell holds a marker coordinate in [mm], or nothing"),
+)
+"""Range and fix of a row's cells: frame number, time [s], marker coordinates [mm]."""
+
+
 def _values(path: Path, number: int, cells: list[str]) -> list[float]:
-    """A row's numbers, NaN for an empty cell; frame and time finite, markers not infinite."""
+    """A row's numbers, NaN for an empty cell (or NaN) of a marker; frame and time finite
+    and within their ranges (the markers' are checked over all rows at once)."""
     try:
         values = [float(c) if c.strip() else math.nan for c in cells]
     except ValueError:
-        j, cell = next((j, c) for j, c in enumerate(cells) if not _is_number(c))
-        raise ThrowFileError(
-            f"{path} line {number} column {j + 1}: {cell.strip()!r} is not a number; "
-            "a cell holds a number, or nothing for no marker"
-        ) from None
-    j = next((j for j, v in enumerate(values) if math.isinf(v) or (j < 2 and math.isnan(v))), None)
-    if j is not None:
-        raise ThrowFileError(
-            f"{path} line {number} column {j + 1}: {cells[j].strip() or 'empty'} is not a "
-            "finite number; every frame needs its frame number and time"
-        )
+        values = []
+    if (
+        len(values) != len(cells)
+        or not 0.0 <= values[0] <= MAX_FRAME_NUMBER
+        or not 0.0 <= values[1] <= MAX_TIME_S
+        or any(math.isinf(v) for v in values)
+    ):
+        j = next(j for j, c in enumerate(cells) if not _readable(j, c))
+        _cell(path, number, j, cells[j])
     return values
 
 
-def _is_number(cell: str) -> bool:
+def _readable(j: int, cell: str) -> bool:
+    """Whether cell ``j`` of a row reads within its column's range (see `_COLUMNS`)."""
+    low, high, _ = _COLUMNS[min(j, 2)]
     try:
-        float(cell or "0")
+        value = float(cell) if cell.strip() else math.nan
     except ValueError:
         return False
-    return True
+    return low <= value <= high or (j >= 2 and math.isnan(value))
+
+
+def _cell(path: Path, number: int, j: int, cell: str) -> None:
+    """Refuse cell ``j`` (0-based) of line ``number``: one line naming it, from
+    `catchmap.reading.parse_float` for a cell that is written."""
+    where = f"{path} line {number} column {j + 1}"
+    low, high, fix = _COLUMNS[min(j, 2)]
+    if not cell.strip():
+        raise ThrowFileError(f"{where}: empty is not a finite number; {fix}")
+    parse_float(cell.strip(), where, low, high, ThrowFileError, fix)
+    raise ThrowFileError(f"{where}: {cell.strip()[:40]!r} cannot be read; {fix}")
 
 
 def _check_times(path: Path, t_s: np.ndarray, numbers: list[int], rate_hz: float) -> None:
@@ -203,47 +315,86 @@ def _check_times(path: Path, t_s: np.ndarray, numbers: list[int], rate_hz: float
             )
 
 
-def link_tracks(rec: Recording, gate_m: float = 0.12, max_gap: int = 15) -> list[np.ndarray]:
+def link_tracks(
+    rec: Recording, gate_m: float = 0.12, max_gap: int = 15, progress: bool = False
+) -> list[np.ndarray]:
     """Tracks of unlabelled points: arrays (n, 3) over the recording's frames, NaN where the
-    track has no point. Nearest neighbour to a ballistic prediction, within ``gate_m``."""
+    track has no point. Nearest neighbour to a ballistic prediction, within ``gate_m`` [m]
+    (times the square root of the frames since the track's last point, at most ``max_gap``).
+
+    The tracks claim points in the order they were started, each the nearest point left
+    within its gate; the distances from every track to every point of a frame are computed
+    at once, so a frame costs one array operation and a step per track that has a point in
+    its gate, not a step per track and point."""
     dt = 1.0 / rec.rate_hz
     n = len(rec.t_s)
-    tracks: list[dict] = []
-    for f in range(n):
-        pts = [p for p in rec.points[f] if np.all(np.isfinite(p))]
-        used = set()
-        for tr in tracks:
-            if not tr["alive"]:
-                continue
-            gap = f - tr["last"]
-            pred = tr["p"] + tr["v"] * gap * dt + np.array([0, 0, -0.5 * G * (gap * dt) ** 2])
-            best, dist = None, gate_m * max(1, gap) ** 0.5
-            for j, p in enumerate(pts):
-                d = np.linalg.norm(p - pred)
-                if j not in used and d < dist:
-                    best, dist = j, d
-            if best is not None:
-                used.add(best)
-                p = pts[best]
-                tr["v"] = (p - tr["p"]) / (gap * dt) if gap > 0 else tr["v"]
-                tr["p"], tr["last"] = p, f
-                tr["frames"].append((f, p))
-            elif gap > max_gap:
-                tr["alive"] = False
-        for j, p in enumerate(pts):
-            if j not in used:
-                tracks.append(
-                    {"p": p, "v": np.zeros(3), "last": f, "alive": True, "frames": [(f, p)]}
-                )
-    out = []
-    for tr in tracks:
-        if len(tr["frames"]) < 10:
+    present = np.all(np.isfinite(rec.points), axis=2)
+    # The live tracks, in the order they were started: position [m], velocity [m/s], last
+    # frame, and their points (frame, position); ended tracks long enough to keep in `ended`.
+    p_last, v_last = np.empty((0, 3)), np.empty((0, 3))
+    last = np.empty(0, dtype=int)
+    started: list[int] = []
+    points: list[list] = []
+    ended: list[tuple[int, list]] = []
+    count = 0
+    frames = range(n)
+    if progress:
+        from tqdm import tqdm
+
+        frames = tqdm(frames, desc=f"{rec.name}: linking markers", unit="frame", leave=False)
+    for f in frames:
+        pts = rec.points[f][present[f]]
+        if not len(pts) and not len(last):
             continue
+        used = np.zeros(len(pts), dtype=bool)
+        if len(last):
+            gap = f - last
+            pred = p_last + v_last * gap[:, None] * dt
+            pred[:, 2] += -0.5 * G * (gap * dt) ** 2
+            claimed = _claimed(pts, pred, gate_m * np.maximum(1, gap) ** 0.5, used)
+            for i in np.flatnonzero(claimed >= 0):
+                j = claimed[i]
+                v_last[i] = (pts[j] - p_last[i]) / (gap[i] * dt)
+                p_last[i], last[i] = pts[j], f
+                points[i].append((f, pts[j]))
+            alive = (claimed >= 0) | (gap <= max_gap)
+            for i in np.flatnonzero(~alive):
+                if len(points[i]) >= _MIN_TRACK:
+                    ended.append((started[i], points[i]))
+            keep = np.flatnonzero(alive)
+            p_last, v_last, last = p_last[keep], v_last[keep], last[keep]
+            started = [started[i] for i in keep]
+            points = [points[i] for i in keep]
+        new = pts[~used]
+        p_last = np.concatenate([p_last, new])
+        v_last = np.concatenate([v_last, np.zeros((len(new), 3))])
+        last = np.concatenate([last, np.full(len(new), f)])
+        started += range(count, count + len(new))
+        points += [[(f, p)] for p in new]
+        count += len(new)
+    ended += [(k, ps) for k, ps in zip(started, points, strict=True) if len(ps) >= _MIN_TRACK]
+    out = []
+    for _, track_points in sorted(ended, key=lambda e: e[0]):
         arr = np.full((n, 3), np.nan)
-        for f, p in tr["frames"]:
+        for f, p in track_points:
             arr[f] = p
         out.append(arr)
     return out
+
+
+def _claimed(pts: np.ndarray, pred: np.ndarray, gate: np.ndarray, used: np.ndarray) -> np.ndarray:
+    """The point each track claims, in the tracks' order: the nearest of ``pts`` [m] (k, 3)
+    to its prediction ``pred`` [m] (a, 3) within its ``gate`` [m] (a,) that no earlier track
+    claimed (-1: none), shape (a,); ``used`` (k,) marks the points claimed."""
+    dist = np.linalg.norm(pts[None, :, :] - pred[:, None, :], axis=2)
+    near = dist < gate[:, None]
+    claimed = np.full(len(pred), -1)
+    for i in np.flatnonzero(near.any(axis=1)):
+        free = near[i] & ~used
+        if free.any():
+            claimed[i] = np.argmin(np.where(free, dist[i], np.inf))
+            used[claimed[i]] = True
+    return claimed
 
 
 def _parabola_rms(t: np.ndarray, p: np.ndarray) -> float:
@@ -255,6 +406,37 @@ def _parabola_rms(t: np.ndarray, p: np.ndarray) -> float:
     return float(np.sqrt(np.mean((A @ coef - target) ** 2)))
 
 
+def _fits(t: np.ndarray, p: np.ndarray, i: int, ends: np.ndarray, rms_m: float) -> np.ndarray:
+    """Whether `_parabola_rms` of samples ``[i, e)`` of ``t`` [s] (n,) and ``p`` [m] (n, 3) is
+    at most ``rms_m`` [m], for each end ``e`` of ``ends`` (increasing, >= i + 2), shape
+    (len(ends),).
+
+    The residuals of every run from ``i`` come at once from running sums (relative to sample
+    ``i``, where the fit of the line absorbs ``t_i``'s share of g t²/2); a run whose sum is
+    within its rounding bound of the threshold is fitted by `_parabola_rms` itself, so each
+    answer is `_parabola_rms`'s."""
+    x = t[i : ends[-1]] - t[i]
+    y = p[i : ends[-1]] - p[i]
+    y[:, 2] += 0.5 * G * x**2
+    k = ends - i - 1
+    n = (k + 1).astype(float)
+    sx, sxx = np.cumsum(x)[k], np.cumsum(x * x)[k]
+    sy, syy = np.cumsum(y, axis=0)[k], np.cumsum(y * y, axis=0)[k]
+    sxy = np.cumsum(x[:, None] * y, axis=0)[k]
+    vxx = sxx - sx**2 / n
+    vxy = sxy - sx[:, None] * sy / n[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rss = np.sum(syy - sy**2 / n[:, None] - vxy**2 / vxx[:, None], axis=1)
+        # Rounding in sums of n terms: n ε times their magnitude, more where x is lopsided.
+        slack = 32.0 * n * np.finfo(float).eps * np.sum(syy, axis=1) * (1.0 + sxx / vxx)
+    limit = 3.0 * n * rms_m**2
+    fits = rss <= limit
+    clear = (vxx > 0.0) & (np.abs(rss - limit) > slack)  # False where anything is NaN
+    for m in np.flatnonzero(~clear):
+        fits[m] = _parabola_rms(t[i : ends[m]], p[i : ends[m]]) <= rms_m
+    return fits
+
+
 def cut_flights(
     rec: Recording,
     track: np.ndarray,
@@ -263,21 +445,32 @@ def cut_flights(
     min_speed: float = 1.5,
 ) -> list[Throw]:
     """Free flights in a track: maximal runs that a drag-free parabola fits within ``rms_m``,
-    at least ``min_duration_s`` long and faster than ``min_speed`` on average."""
+    at least ``min_duration_s`` long and faster than ``min_speed`` on average.
+
+    From each start, the first ten valid samples must fit; the run then grows one sample at
+    a time while the next sample is at most 15 frames on and the run still fits. The runs
+    of one start are judged together (`_fits`), a few array operations instead of a fit
+    per sample and start."""
     valid = np.where(np.all(np.isfinite(track), axis=1))[0]
+    t_v, p_v = rec.t_s[valid], track[valid]
+    breaks = np.flatnonzero(np.diff(valid) > 15) + 1  # j with valid[j] - valid[j - 1] > 15
     flights = []
     i = 0
     while i < len(valid) - 10:
         j = i + 10
-        if _parabola_rms(rec.t_s[valid[i:j]], track[valid[i:j]]) > rms_m:
+        if not _fits(t_v, p_v, i, np.array([j]), rms_m)[0]:
             i += 1
             continue
-        while (
-            j < len(valid)
-            and valid[j] - valid[j - 1] <= 15
-            and _parabola_rms(rec.t_s[valid[i : j + 1]], track[valid[i : j + 1]]) <= rms_m
-        ):
-            j += 1
+        after = np.searchsorted(breaks, j)
+        stop = int(breaks[after]) if after < len(breaks) else len(valid)
+        size = 32
+        while j < stop:
+            ends = np.arange(j + 1, min(stop, j + size) + 1)
+            misfit = np.flatnonzero(~_fits(t_v, p_v, i, ends, rms_m))
+            if len(misfit):
+                j += int(misfit[0])
+                break
+            j, size = j + len(ends), 2 * size
         frames = np.arange(valid[i], valid[j - 1] + 1)
         t = rec.t_s[frames]
         duration = t[-1] - t[0]
@@ -297,10 +490,22 @@ def flights_in(path: str | Path) -> list[Throw]:
     return flights_of(read_qualisys_tsv(path))
 
 
-def flights_of(rec: Recording) -> list[Throw]:
-    """Every free flight of a recording, in its frame [m], in order of start."""
+def flights_of(rec: Recording, progress: bool | None = None) -> list[Throw]:
+    """Every free flight of a recording, in its frame [m], in order of start.
+
+    Args:
+        progress: show progress bars (tqdm, on standard error) while linking and cutting;
+            None: for a recording of at least `PROGRESS_SAMPLES` unlabelled marker samples.
+    """
+    if progress is None:
+        progress = rec.points.shape[0] * rec.points.shape[1] >= PROGRESS_SAMPLES
+    tracks = link_tracks(rec, progress=progress)
+    if progress:
+        from tqdm import tqdm
+
+        tracks = tqdm(tracks, desc=f"{rec.name}: cutting flights", unit="track", leave=False)
     flights = []
-    for track in link_tracks(rec):
+    for track in tracks:
         flights.extend(cut_flights(rec, track))
     named = []
     for k, f in enumerate(sorted(flights, key=lambda f: float(np.nanmin(f.t_s)))):

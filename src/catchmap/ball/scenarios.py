@@ -115,6 +115,9 @@ SCENARIOS: dict[str, Scenario] = {
 }
 DEFAULT_SCENARIO = SCENARIOS["paper"]
 
+MAX_SEED = 2**63 - 1
+"""Largest seed of generated throws (NumPy takes any; files and flags bound it here)."""
+
 
 def get_scenario(name: str) -> Scenario:
     """The family called ``name``; an unknown name is an :class:`InvalidParameter`."""

@@ -19,8 +19,9 @@ tracker losing the ball writes. Blank lines may end the file.
 What a ball flight can be bounds the file, so that a wrong file is refused at once with a
 hint rather than simulated for minutes: at most `MAX_FILE_BYTES`, a regular file (not a
 FIFO or a device), one flight of at most `MAX_DURATION_S` sampled at least every
-`MAX_STEP_S` (a median step), positions within `MAX_EXTENT_M` of the world origin. Times
-in milliseconds or positions in millimetres break these bounds and are named as such.
+`MAX_STEP_S` (a median step), positions and the aim point within `MAX_EXTENT_M` of the
+world origin. Times in milliseconds or positions in millimetres break these bounds and are
+named as such. Every number is read by `catchmap.reading.parse_float`.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import unicodedata
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +37,7 @@ import numpy as np
 from catchmap.ball.throw import Throw
 from catchmap.errors import ThrowFileError
 from catchmap.files import read_regular, write_atomic
+from catchmap.reading import parse_float
 
 MIN_SAMPLES = 10
 """Fewest valid (non-missing) samples a throw file must hold."""
@@ -188,6 +191,10 @@ def read_throws(path: str | os.PathLike[str]) -> list[Throw]:
     So are folders. Anything else named so is read, and refused if it is not a throw file
     (a FIFO, a link to a device), rather than skipped in silence.
 
+    A throw is named after its file's stem, and its name keys its trace file and its noise
+    seed: two files whose stems are the same but for case or Unicode normalization
+    (``a.csv`` and ``a.CSV``, ``A.csv``) are refused, not read as two throws of one name.
+
     Args:
         path: a CSV file or a directory.
 
@@ -195,8 +202,8 @@ def read_throws(path: str | os.PathLike[str]) -> list[Throw]:
         The throws, one per file.
 
     Raises:
-        ThrowFileError: the path does not exist, the directory holds no CSV file, or a file
-            is refused by `read_throw`.
+        ThrowFileError: the path does not exist, the directory holds no CSV file or two
+            files of one throw name, or a file is refused by `read_throw`.
     """
     path = Path(path)
     if path.is_dir():
@@ -220,24 +227,27 @@ def read_throws(path: str | os.PathLike[str]) -> list[Throw]:
                 None,
                 "is a directory with no .csv file; put throw files there or pass one file",
             )
+        _check_names(path, files)
         return [read_throw(p) for p in files]
     if not path.exists():
         raise _error(path, None, "does not exist; pass a throw file (.csv) or a directory")
     return [read_throw(path)]
 
 
-def written_by_catchmap(path: str | os.PathLike[str]) -> bool:
-    """Whether ``path`` is a throw file `write_throw` wrote for a named throw: a regular
-    ``.csv`` file whose first line is ``# catchmap throw: <name>``. An output folder holding
-    only such files may be replaced by a new run."""
-    path = Path(path)
-    if path.suffix != ".csv" or path.is_symlink() or not path.is_file():
-        return False
-    try:
-        with path.open("rb") as f:
-            return f.readline(200).startswith(b"# catchmap throw:")
-    except OSError:
-        return False
+def _check_names(folder: Path, files: list[Path]) -> None:
+    """Refuse two files of one throw name, compared as a case-insensitive file system would."""
+    seen: dict[str, Path] = {}
+    for p in files:
+        key = unicodedata.normalize("NFC", p.stem).casefold()
+        if key in seen:
+            raise _error(
+                folder,
+                None,
+                f"{seen[key].name!r} and {p.name!r} give one throw name ({key!r}, ignoring "
+                "case), which names a throw's trace file and seeds its noise; rename or "
+                "remove one",
+            )
+        seen[key] = p
 
 
 def write_throw(path: str | os.PathLike[str], throw: Throw, *, comment: str | None = None) -> None:
@@ -365,34 +375,31 @@ def _check_header(path: Path, number: int, line: str) -> None:
 
 
 def _parse_cell(path: Path, number: int, column: str, cell: str) -> float:
-    """A finite float from a non-empty cell."""
-    try:
-        value = float(cell)
-    except ValueError:
-        raise _error(path, number, f"{column} cell {cell!r} is not a number") from None
-    if not math.isfinite(value):
-        raise _error(
-            path,
-            number,
-            f"{column} cell {cell!r} is not finite; write numbers only ({_MISSING_HINT})",
-        )
-    return value
+    """A finite float from a non-empty cell; its range is checked by the caller, whose hint
+    depends on the value (a unit)."""
+    return parse_float(
+        cell,
+        f"{_shown(path)} line {number}: {column} cell",
+        -math.inf,
+        math.inf,
+        ThrowFileError,
+        f"write numbers only ({_MISSING_HINT})",
+    )
 
 
 def _parse_aim(path: Path, number: int, text: str) -> np.ndarray:
-    """The aim point in [m] from the text after ``# aim:``."""
+    """The aim point in [m] from the text after ``# aim:``, within `MAX_EXTENT_M`."""
     cells = [c for c in re.split(r"[\s,]+", text.strip()) if c]
-    try:
-        p_aim = np.array([float(c) for c in cells], dtype=float)
-    except ValueError:
-        p_aim = np.empty(0)
-    if p_aim.shape != (3,) or not np.all(np.isfinite(p_aim)):
-        raise _error(
-            path,
-            number,
-            f"aim comment {text.strip()!r} is not three finite "
-            "numbers; write '# aim: x y z' in [m]",
-        )
+    fix = "write '# aim: x y z' in [m]"
+    if len(cells) != 3:
+        raise _error(path, number, f"aim comment {text.strip()[:60]!r} is not three numbers; {fix}")
+    where = f"{_shown(path)} line {number}: aim comment"
+    p_aim = np.array(
+        [parse_float(c, where, -math.inf, math.inf, ThrowFileError, fix) for c in cells]
+    )
+    far = _extent_problem(float(np.max(np.abs(p_aim))))
+    if far:
+        raise _error(path, number, f"aim comment {text.strip()[:60]!r}: {far}")
     return p_aim
 
 
@@ -447,7 +454,14 @@ def _unit_hint(scaled_fits: bool, what: str, unit: str, wanted: str) -> str:
     return f"check the file's {what}; they must be in {wanted}"
 
 
+def _shown(path: Path) -> str:
+    """The path as a message names it: as written, or quoted where it holds a line break or
+    another character that is not printable, so that the message stays one line."""
+    text = str(path)
+    return text if text.isprintable() else repr(text)
+
+
 def _error(path: Path, line: int | None, what: str) -> ThrowFileError:
     """A ThrowFileError whose one-line message starts with the file and the line."""
-    where = f"{path} line {line}" if line is not None else str(path)
+    where = f"{_shown(path)} line {line}" if line is not None else _shown(path)
     return ThrowFileError(f"{where}: {what}")

@@ -9,29 +9,46 @@ import numpy as np
 
 from catchmap.arm.robot import Q_READY, Robot, model_hash
 from catchmap.ball.flight import FlightStates, flight_states, fly_many
-from catchmap.ball.scenarios import generate_throws
-from catchmap.errors import CatchmapError, UnreachableThrow
+from catchmap.ball.scenarios import MAX_SEED, generate_throws
+from catchmap.errors import CatchmapError, InvalidParameter, UnreachableThrow
 from catchmap.learning.problem import ThrowData, build_problem, fit_scaling, prepare
 from catchmap.learning.report import report_throw, summarize_reports
 from catchmap.learning.solve import LearnResult, solve
 from catchmap.mapping.learned import LearnedMapping
 from catchmap.mapping.mapping import Mapping
-from catchmap.mapping.spec import MappingSpec
+from catchmap.mapping.spec import MAX_DEGREE, MappingSpec
 from catchmap.mapping.trace import trace_throw
+from catchmap.reading import integer, number
+
+MAX_TRAIN_THROWS = 1000
+"""Most training throws [throws]: each holds its monomials and their derivatives (0.1 MB at
+N = 4, 2.6 MB at N = 12) and enters every solver iteration; the shipped mappings use 100."""
+
+MAX_HELDOUT_THROWS = 2000
+"""Most held-out throws [throws], each traced and kept for the report like a training one
+(about 4 min and 5 GB at N = 12); the default is 200."""
 
 
 @dataclass(frozen=True)
 class LearnConfig:
     """What `catchmap learn` does by default: the paper's scenario, seeded.
 
+    Every field is checked at construction, before any work (`InvalidParameter`, one line
+    naming the field, its flag and its range).
+
     Attributes:
-        profile: arm profile. n_train, seed: training throws (generated, unless given).
-        n_heldout, heldout_seed: held-out throws, another seed, for the report.
-        degree: polynomial order N. stride, margin: see
-            :func:`catchmap.learning.problem.build_problem`; max_iter: the solver's cap.
+        profile: arm profile. n_train, seed: training throws (generated, unless given), in
+            [3, `MAX_TRAIN_THROWS`]; seeds in [0, `MAX_SEED`].
+        n_heldout, heldout_seed: held-out throws, another seed, for the report; n_heldout in
+            [0, `MAX_HELDOUT_THROWS`].
+        degree: polynomial order N, in [2, `MAX_DEGREE`] as mapping files hold it.
+        stride, margin: see :func:`catchmap.learning.problem.build_problem`, stride in
+            [1, 100] samples, margin in [0.01, 1] of each limit; max_iter: the solver's cap,
+            in [1, 10000].
         exclude_ratio: a training throw whose unoptimized motion (α* = 0 with its start
             correction) needs more than this multiple of what its catch alone needs (or of
-            a limit, when the catch is within the limits) is reported, not learned.
+            a limit, when the catch is within the limits) is reported, not learned; in
+            [1, 1000].
     """
 
     profile: str = "highspeed"
@@ -44,6 +61,28 @@ class LearnConfig:
     margin: float = 0.95
     max_iter: int = 100
     exclude_ratio: float = 3.0
+
+    def __post_init__(self) -> None:
+        from catchmap.arm.profiles import PROFILES
+
+        if not isinstance(self.profile, str) or self.profile not in PROFILES:
+            raise InvalidParameter(
+                f"profile (--profile) must be one of {', '.join(sorted(PROFILES))}, "
+                f"got {self.profile!r}"
+            )
+        for name, flag, low, high, fix in (
+            ("n_train", "--n", 3, MAX_TRAIN_THROWS, "learn from fewer throws"),
+            ("seed", "--seed", 0, MAX_SEED, "pick another seed"),
+            ("n_heldout", "--heldout", 0, MAX_HELDOUT_THROWS, "report on fewer throws"),
+            ("heldout_seed", "", 0, MAX_SEED, "pick another seed"),
+            ("degree", "--degree", 2, MAX_DEGREE, "mapping files cap it (the paper's N is 4)"),
+            ("stride", "", 1, 100, "keep every few samples"),
+            ("max_iter", "", 1, 10_000, "cap the solver's iterations"),
+        ):
+            where = f"{name} ({flag})" if flag else name
+            integer(getattr(self, name), where, low, high, InvalidParameter, fix)
+        number(self.margin, "margin", 0.01, 1.0, InvalidParameter, "a fraction of each limit")
+        number(self.exclude_ratio, "exclude_ratio", 1.0, 1000.0, InvalidParameter, "a ratio")
 
 
 def _flights(throws) -> list[FlightStates]:
@@ -189,6 +228,11 @@ def learn_mapping(config: LearnConfig = LearnConfig(), train_throws=None, progre
     """
     from catchmap.mapping.fast import FastTrace
 
+    if train_throws is not None and len(train_throws) > MAX_TRAIN_THROWS:
+        raise InvalidParameter(
+            f"{len(train_throws)} training throws (--throws) are more than "
+            f"{MAX_TRAIN_THROWS}; learn from fewer"
+        )
     start = time.perf_counter()
     robot = Robot(config.profile)
     mapping = Mapping(robot, MappingSpec(degree=config.degree))

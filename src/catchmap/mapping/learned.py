@@ -17,8 +17,9 @@ import numpy as np
 
 from catchmap.arm.robot import Robot, model_hash
 from catchmap.errors import CatchmapError, InvalidParameter, MappingFileError
-from catchmap.files import read_regular, write_atomic
-from catchmap.mapping.spec import MappingSpec
+from catchmap.files import write_atomic
+from catchmap.mapping.spec import MAX_DEGREE, MappingSpec
+from catchmap.reading import integer, load_json, number, shown
 
 FORMAT = "catchmap-mapping"
 VERSION = 1
@@ -26,15 +27,21 @@ VERSION = 1
 MAX_FILE_BYTES = 4 * 2**20
 """Largest mapping file [bytes]; the shipped ones are a few kB."""
 
-MAX_DEGREE = 12
-"""Highest polynomial order N a file may give (K = 286 monomials at N = 12)."""
-
 MAX_ABS_ALPHA = 1e6
 """Largest |α| [rad]: α multiplies monomials of O(1) to give joint angles; the shipped
 mappings stay below 200."""
 
 MIN_SCALE, MAX_SCALE = 1e-3, 1e3
 """Range of the polynomial's scales [rad]; the shipped ones are between 0.3 and 8."""
+
+MIN_CONDITION = 1e-6
+"""Smallest ratio of l_c's Jacobian's singular values (smallest to largest) at the catching
+surface that a mapping may have on its arm: below it the mapped joints cannot move the
+catch point in some direction (two axes in line), so no throw could be solved. The shipped
+mappings have 0.34; joints 1, 3 and 4 of the WAM with joint 2 at 0 have 1e-16 (axes 1 and 3
+in line)."""
+
+_FIX = "learn the mapping again"
 
 _FIELDS = ("format", "version", "profile", "urdf_sha256", "spec", "alpha", "meta")
 _SPEC_FIELDS = ("elbow", "q_alpha", "mapped", "q_nominal", "degree", "center", "scale")
@@ -66,7 +73,9 @@ class LearnedMapping:
         return None if value is None else (float(value[0]), float(value[1]))
 
     def check_robot(self, robot: Robot, source: str = "mapping") -> None:
-        """Refuse a robot this mapping was not made for."""
+        """Refuse a robot this mapping was not made for, or a spec that cannot run on it
+        (joint angles outside its limits, mapped joints that cannot place the catch point:
+        `MIN_CONDITION`)."""
         if model_hash(robot.urdf_path) != self.urdf_sha256:
             raise MappingFileError(
                 f"{source} was learned for another arm (URDF hash {self.urdf_sha256[:12]}…); "
@@ -93,6 +102,30 @@ class LearnedMapping:
                 f"{source}: spec.{what} = {q_ref[j]:g} rad is outside joint {j + 1}'s limits "
                 f"[{robot.q_min[j]:g}, {robot.q_max[j]:g}] rad; learn the mapping again"
             )
+        _check_solvable(robot, spec, source)
+
+
+def _check_solvable(robot: Robot, spec: MappingSpec, source: str) -> None:
+    """Refuse a spec the mapping cannot run on ``robot``: l_c must be built (the catch point
+    hangs from the elbow's link) and its Jacobian over the mapped joints [m/rad] must be
+    invertible where continuation starts, on the catching surface; else every throw fails."""
+    from catchmap.mapping.mapping import Mapping
+
+    try:
+        mapping = Mapping(robot, spec)
+    except InvalidParameter as exc:
+        raise MappingFileError(f"{source}: spec: {exc}; {_FIX}") from None
+    sigma = np.linalg.svd(mapping.kin.jacobian(mapping.q_surface), compute_uv=False)
+    ratio = float(sigma[-1] / sigma[0]) if sigma[0] > 0.0 else 0.0
+    if not ratio >= MIN_CONDITION:
+        joints = ", ".join(str(j + 1) for j in spec.mapped)
+        raise MappingFileError(
+            f"{source}: spec.mapped {list(spec.mapped)} (joints {joints}) cannot move the "
+            f"catch point in three directions on this arm (their axes are in line: "
+            f"singular value ratio {ratio:.1e} < {MIN_CONDITION:g}), so no throw could be "
+            f"solved; map joints such as the shipped mappings' {list(MappingSpec().mapped)} "
+            f"and {_FIX}"
+        )
 
 
 def save_mapping(path: str | Path, learned: LearnedMapping) -> None:
@@ -117,9 +150,11 @@ def save_mapping(path: str | Path, learned: LearnedMapping) -> None:
 def load_mapping(path: str | Path, robot: Robot | None = None) -> LearnedMapping:
     """Read a mapping file; with ``robot``, refuse one made for another arm or profile.
 
-    Every field is checked, its type (an integer is not a bool or a float), that it is
-    finite and within its range (`MAX_DEGREE`, `MAX_ABS_ALPHA`, scales in
-    [`MIN_SCALE`, `MAX_SCALE`], angles within ±2π [rad]); unknown fields are refused.
+    The file is read through `catchmap.reading.load_json` (strict JSON, bounded integers
+    and nesting). Every field is checked, its type (an integer is not a bool or a float),
+    that it is finite and within its range (`MAX_DEGREE`, `MAX_ABS_ALPHA`, scales in
+    [`MIN_SCALE`, `MAX_SCALE`], angles within ±2π [rad]); unknown fields are refused. With
+    ``robot``, the spec must also run on it (`LearnedMapping.check_robot`).
 
     Raises:
         MappingFileError: one line naming the file, the field and the fix.
@@ -135,10 +170,10 @@ def load_mapping(path: str | Path, robot: Robot | None = None) -> LearnedMapping
     alpha = _alpha(path, doc["alpha"], spec)
     for key in ("profile", "urdf_sha256"):
         if not isinstance(doc[key], str) or not doc[key]:
-            raise MappingFileError(f"{path}: {key} must be a name, got {_shown(doc[key])}")
+            raise MappingFileError(f"{path}: {key} must be a name, got {shown(doc[key])}")
     meta = doc.get("meta", {})
     if not isinstance(meta, dict):
-        raise MappingFileError(f"{path}: meta must be an object, got {_shown(meta)}")
+        raise MappingFileError(f"{path}: meta must be an object, got {shown(meta)}")
     _check_start_speeds(path, meta)
     learned = LearnedMapping(spec, alpha, doc["profile"], doc["urdf_sha256"], dict(meta))
     if robot is not None:
@@ -161,30 +196,19 @@ def _check_start_speeds(path: Path, meta: dict) -> None:
     if not ok:
         raise MappingFileError(
             f"{path}: meta.training.start_speed_mps must be [low, high] m/s with "
-            f"0 <= low <= high, got {_shown(value)}; write it with `catchmap learn`"
+            f"0 <= low <= high, got {shown(value)}; write it with `catchmap learn`"
         )
 
 
 def _read_doc(path: Path) -> dict:
     """The file's JSON object, of our format and version."""
-    try:
-        text = read_regular(path, MAX_FILE_BYTES, MappingFileError).decode("utf-8")
-        doc = json.loads(text)
-    except FileNotFoundError:
-        raise MappingFileError(f"{path}: no such mapping file") from None
-    except OSError as exc:
-        raise MappingFileError(
-            f"{path}: not a readable mapping file ({exc.strerror}); check the path"
-        ) from None
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        what = "nested too deeply" if isinstance(exc, RecursionError) else exc
-        raise MappingFileError(f"{path}: not a readable mapping file ({what})") from None
+    doc = load_json(path, MAX_FILE_BYTES, MappingFileError, "write it with `catchmap learn`")
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise MappingFileError(f"{path}: not a catchmap mapping file (no format {FORMAT!r})")
     version = doc.get("version")
     if type(version) is not int or version != VERSION:
         raise MappingFileError(
-            f"{path}: mapping file version {_shown(version)} is not this catchmap's "
+            f"{path}: mapping file version {shown(version)} is not this catchmap's "
             f"(the integer {VERSION}); learn it again with `catchmap learn`"
         )
     return doc
@@ -193,7 +217,7 @@ def _read_doc(path: Path) -> dict:
 def _spec(path: Path, fields) -> MappingSpec:
     """The mapping's structure, every field checked."""
     if not isinstance(fields, dict) or set(fields) != set(_SPEC_FIELDS):
-        given = sorted(fields) if isinstance(fields, dict) else _shown(fields)
+        given = sorted(k[:40] for k in fields)[:10] if isinstance(fields, dict) else shown(fields)
         raise MappingFileError(
             f"{path}: spec must be an object with the fields {', '.join(_SPEC_FIELDS)}, "
             f"got {given}; learn the mapping again"
@@ -202,7 +226,7 @@ def _spec(path: Path, fields) -> MappingSpec:
     if not isinstance(q_nominal, list) or not 3 <= len(q_nominal) <= 12:
         raise MappingFileError(
             f"{path}: spec.q_nominal must be a list of 3 to 12 joint angles [rad], "
-            f"got {_shown(q_nominal)}"
+            f"got {shown(q_nominal)}"
         )
     m = len(q_nominal)
     angle = (-2.0 * np.pi, 2.0 * np.pi)
@@ -220,7 +244,7 @@ def _spec(path: Path, fields) -> MappingSpec:
             scale=_numbers(path, "spec.scale", fields["scale"], 3, MIN_SCALE, MAX_SCALE),
         )
     except InvalidParameter as exc:
-        raise MappingFileError(f"{path}: spec: {exc}; learn the mapping again") from None
+        raise MappingFileError(f"{path}: spec: {exc}; {_FIX}") from None
     return spec
 
 
@@ -230,7 +254,7 @@ def _alpha(path: Path, rows, spec: MappingSpec) -> np.ndarray:
     if not isinstance(rows, list) or len(rows) != spec.n_basis:
         raise MappingFileError(
             f"{path}: alpha must be a finite {shape} array (one row per monomial), got "
-            f"{len(rows) if isinstance(rows, list) else _shown(rows)} rows"
+            f"{len(rows) if isinstance(rows, list) else shown(rows)} rows"
         )
     alpha = [
         _numbers(path, f"alpha[{k}]", row, spec.m, -MAX_ABS_ALPHA, MAX_ABS_ALPHA)
@@ -242,7 +266,7 @@ def _alpha(path: Path, rows, spec: MappingSpec) -> np.ndarray:
 def _list(path: Path, where: str, value, n: int) -> list:
     """``value``, checked to be a list of ``n`` entries."""
     if not isinstance(value, list) or len(value) != n:
-        raise MappingFileError(f"{path}: {where} must be a list of {n}, got {_shown(value)}")
+        raise MappingFileError(f"{path}: {where} must be a list of {n}, got {shown(value)}")
     return value
 
 
@@ -254,36 +278,12 @@ def _numbers(path: Path, where: str, value, n: int, low: float, high: float) -> 
 
 def _number(path: Path, where: str, value, low: float, high: float) -> float:
     """A finite number (int or float, not bool) in [low, high], as a float."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        ok = False
-    else:
-        ok = math.isfinite(value) and low <= value <= high
-    if not ok:
-        raise MappingFileError(
-            f"{path}: {where} must be a finite number in [{low:g}, {high:g}], "
-            f"got {_shown(value)}; learn the mapping again"
-        )
-    return float(value)
+    return number(value, f"{path}: {where}", low, high, MappingFileError, _FIX)
 
 
 def _integer(path: Path, where: str, value, low: int, high: int) -> int:
     """An integer (not bool, not float) in [low, high]."""
-    if type(value) is not int or not low <= value <= high:
-        raise MappingFileError(
-            f"{path}: {where} must be an integer in [{low}, {high}], got {_shown(value)}; "
-            "learn the mapping again"
-        )
-    return value
-
-
-def _shown(value) -> str:
-    """A JSON value as the file writes it, with its kind: ``"pi/2" (a string)``."""
-    kinds = {bool: "a boolean", int: "an integer", float: "a number", str: "a string"}
-    kinds |= {list: "a list", dict: "an object", type(None): "null"}
-    text = json.dumps(value) if not isinstance(value, list | dict) else "…"
-    if len(text) > 40:
-        text = text[:37] + "..."
-    return f"{text} ({kinds.get(type(value), type(value).__name__)})"
+    return integer(value, f"{path}: {where}", low, high, MappingFileError, _FIX)
 
 
 def default_mapping_path(profile: str) -> Path:

@@ -10,6 +10,10 @@ import numpy as np
 
 from catchmap.errors import InvalidParameter
 
+MAX_DEGREE = 12
+"""Highest polynomial order N: K = 286 monomials at N = 12. K, and learning's memory with
+it, grows as N³ (`catchmap learn --degree 99` asked for 195 GiB)."""
+
 
 @dataclass(frozen=True)
 class MappingSpec:
@@ -18,11 +22,13 @@ class MappingSpec:
     Attributes:
         elbow: index (0-based) of the elbow-like joint i; default joint 4.
         q_alpha: catching angle of the elbow in [rad].
-        mapped: indices of the three joints solved for in q_c (``elbow`` among them, and
-            the others before it in the chain); the rest stay at ``q_nominal``.
+        mapped: indices of the three distinct joints solved for in q_c (``elbow`` among
+            them, and the others before it in the chain); the rest stay at ``q_nominal``.
+            Their motion must move the catch point in three directions (l_c's Jacobian
+            invertible), which depends on the arm: `LearnedMapping.check_robot` checks it.
         q_nominal: values of the joints that are not mapped in [rad], shape (m,).
-        degree: N, the polynomial's order; monomials have total exponent <= N - 2 before
-            the factor (q_i - q_alpha)^2.
+        degree: N, the polynomial's order, in [2, `MAX_DEGREE`]; monomials have total
+            exponent <= N - 2 before the factor (q_i - q_alpha)^2.
         center, scale: the polynomial's variables are (q_j - center_j) / scale_j for the
             mapped joints j != i and (q_i - q_alpha) / scale_i for the elbow, so that all
             are O(1) over the region throws cover; one entry per mapped joint [rad].
@@ -45,8 +51,10 @@ class MappingSpec:
             raise InvalidParameter("the elbow joint must be one of the mapped joints")
         if any(j > self.elbow for j in self.mapped):
             raise InvalidParameter("mapped joints must come before the elbow in the chain")
-        if self.degree < 2:
-            raise InvalidParameter(f"polynomial degree N must be >= 2, got {self.degree}")
+        if not 2 <= self.degree <= MAX_DEGREE:
+            raise InvalidParameter(
+                f"polynomial degree N must be in [2, {MAX_DEGREE}], got {self.degree}"
+            )
         if len(self.center) != 3 or len(self.scale) != 3 or min(self.scale) <= 0:
             raise InvalidParameter("center and scale need one entry per mapped joint, scale > 0")
         n_var = len(self.mapped)

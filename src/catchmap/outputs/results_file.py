@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
+from catchmap.ball.scenarios import MAX_SEED
 from catchmap.errors import CatchmapError, InvalidParameter
 from catchmap.reading import integer, load_json, number, shown
 
@@ -23,7 +24,6 @@ MAX_THROWS = 1_000_000  # per group: a campaign's --n is bounded well below it
 MAX_GROUPS = 1000  # controllers, or points of a study
 MAX_JOINTS = 16
 MAX_TEXT = 1000  # characters of a name, a reason, a path
-MAX_SEED = 2**63 - 1
 BIG = 1e9  # no distance [m], speed [m/s] or time [s] of a campaign comes near it
 FIX = "give the --json that catchmap eval or compare wrote"
 
