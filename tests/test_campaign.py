@@ -175,9 +175,9 @@ def test_ctrl_c_keeps_finished_throws_and_says_how_to_resume(tmp_path):
     [
         (["--jsonl", "{tmp}/missing/s.jsonl"], "--jsonl"),
         (["--json", "{tmp}/missing/e.json"], "--json {tmp}/missing/e.json"),
-        (["--trace", "{tmp}/blocker"], "is a file; give a folder"),
+        (["--trace", "{tmp}/blocker"], "blocker is a file"),
         (["--trace", "{tmp}/blocker/sub"], "--trace"),
-        (["--json", "{tmp}"], "is a folder; give a file"),
+        (["--json", "{tmp}"], "is a folder"),
         (["--json", "{tmp}/e.json", "--jsonl", "{tmp}/e.json"], "different names"),
         (["--resume"], "--resume"),
         (["--address", "127.0.0.1:6379"], "--backend ray"),
@@ -240,3 +240,174 @@ def test_a_latched_ctrl_c_stops_at_the_next_finished_throw_and_keeps_it():
         with pytest.raises(KeyboardInterrupt):
             _collect(enumerate(results), results, finished, None, None, None, latch)
     assert list(finished) == [0]
+
+
+def test_a_throw_whose_ball_jumps_is_an_error_and_the_campaign_goes_on(tmp_path):
+    """Issue 27, H1: every other row at (50, 50, 50) made MuJoCo reset the scene, its
+    clock back to 0, and the campaign replayed the throw for ever."""
+    from catchmap.ball.throw import Throw
+    from catchmap.ball.throw_file import write_throw
+    from hostile import run_command
+
+    folder = tmp_path / "throws"
+    folder.mkdir()
+    ordinary, base = generate_throws(2, seed=4)
+    p = base.p_world.copy()
+    p[1::2] = 50.0
+    write_throw(folder / "a-jumps.csv", Throw(base.t_s, p, "a-jumps"))
+    write_throw(folder / "b-ordinary.csv", Throw(ordinary.t_s, ordinary.p_world, "b-ordinary"))
+    out = tmp_path / "e.json"
+    argv = ["eval", "--throws", str(folder), "--vision", "ideal", "--workers", "1"]
+    result = run_command([*argv, "--json", str(out)], timeout_s=60)
+    assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr
+    jumps, kept = strict_json(out.read_text())["throws"]
+    assert jumps["reason"] == "error" and "\n" not in jumps["error"]
+    assert jumps["error"].startswith("SimulationError: throw 'a-jumps': its recorded flight")
+    assert kept["name"] == "b-ordinary" and "error" not in kept and kept["sim_steps"] > 0
+
+
+@pytest.mark.parametrize(
+    "address",
+    ["127.0.0.1:99999", "127.0.0.1", "127.0.0.1:", ":6379", "head node:6379", "h:63x9", "h:٦٣"],
+)
+def test_an_address_that_is_not_host_port_is_refused_in_one_line(tmp_path, capsys, address):
+    stream = tmp_path / "s.jsonl"
+    argv = [*EVAL, "--n", "1", "--backend", "ray", "--address", address, "--jsonl", str(stream)]
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip()
+    assert "is not a Ray cluster's address HOST:PORT" in err and "\n" not in err, err
+    assert not stream.exists()
+
+
+def test_a_closed_port_is_refused_at_once_not_retried_for_ever():
+    """Issue 27, H3: Ray retried `--address 127.0.0.1:1` without end (with its token
+    authentication off, as a cluster started without it needs)."""
+    from hostile import one_line_refusal, run_command
+
+    argv = [*EVAL, "--n", "1", "--backend", "ray", "--address", "127.0.0.1:1"]
+    result = run_command(argv, timeout_s=60, env={"RAY_AUTH_MODE": "disabled"})
+    assert result.returncode == 1
+    line = one_line_refusal(result.stderr.replace("\r", "\n").splitlines()[-1], "eval")
+    assert "--address 127.0.0.1:1: cannot reach a Ray cluster there (nothing listens" in line
+
+
+@pytest.fixture(scope="module")
+def two_throw_stream(tmp_path_factory) -> bytes:
+    stream = tmp_path_factory.mktemp("stream") / "s.jsonl"
+    assert main([*EVAL, "--n", "2", "--jsonl", str(stream)]) == 0
+    return stream.read_bytes()
+
+
+def _edited(data: bytes, line: int, edit) -> bytes:
+    lines = data.splitlines(keepends=True)
+    lines[line - 1] = (json.dumps(edit(json.loads(lines[line - 1]))) + "\n").encode()
+    return b"".join(lines)
+
+
+@pytest.mark.parametrize(
+    "line, edit, says",
+    [
+        (2, lambda d: {**d, "success": "yes"}, "line 2: success must be true or false"),
+        (1, lambda d: {"catchmap_eval": 5}, "is not a catchmap eval stream"),
+        (3, lambda d: {**d, "index": 1.5}, "line 3: index must be an integer"),
+        (3, lambda d: {**d, "index": 0}, "line 3 holds throw 0 again (line 2 holds it)"),
+        (2, lambda d: {**d, "t0_s": "0.1"}, "line 2: t0_s must be a finite number"),
+        (2, lambda d: {**d, "peak_tau_ratio": {"a": 1}}, "line 2: peak_tau_ratio must be a list"),
+        (2, lambda d: {**d, "sim_steps": -5}, "line 2: sim_steps must be an integer in"),
+        (2, lambda d: {**d, "reason": "bored"}, 'line 2: reason "bored" (a string) with'),
+        (2, lambda d: {**d, "extra": 1}, 'line 2: "extra" (a string) is not a record\'s field'),
+        (2, lambda d: {k: v for k, v in d.items() if k != "reason"}, "the record has no 'reason'"),
+        (2, lambda d: [d], "line 2 is not a throw's record"),
+    ],
+)
+def test_a_stream_line_that_is_no_record_is_refused_naming_it(
+    tmp_path, capsys, two_throw_stream, line, edit, says
+):
+    """Issue 27, C7/W6: `"success": "yes"` and `"index": 1.5` were taken as records, and a
+    first line `{"catchmap_eval": 5}` raised a TypeError."""
+    stream = tmp_path / "s.jsonl"
+    stream.write_bytes(_edited(two_throw_stream, line, edit))
+    before = stream.read_bytes()
+    assert main([*EVAL, "--n", "2", "--jsonl", str(stream), "--resume"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert says in err and str(stream) in err and "\n" not in err, err
+    assert stream.read_bytes() == before
+
+
+def test_a_full_disk_is_reported_in_one_line_not_masked_by_the_close(tmp_path, capsys, monkeypatch):
+    """Issue 27, C8: the stream's close() flushed the line the disk had refused again, and
+    its OSError replaced the one-line error."""
+    import errno
+    import io
+
+    class FullDisk(io.RawIOBase):
+        def writable(self):
+            return True
+
+        def seekable(self):
+            return True
+
+        def seek(self, offset, whence=0):
+            return 0
+
+        def truncate(self, size=None):
+            return 0
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    stream, real_open = tmp_path / "s.jsonl", Path.open
+
+    def open_on_a_full_disk(self, *args, **kwargs):
+        return io.BufferedWriter(FullDisk()) if self == stream else real_open(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "open", open_on_a_full_disk)
+    assert main([*EVAL, "--n", "1", "--jsonl", str(stream)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith(f"catchmap eval: error: cannot write {stream}: No space left"), err
+
+
+def _campaign_child(stream: Path) -> subprocess.Popen:
+    """A 400-throw campaign over two workers in a child of its own process group, once
+    three throws are in ``stream``."""
+    argv = ["eval", "--n", "400", "--seed", "4", "--vision", "ideal", "--workers", "2"]
+    child = subprocess.Popen(
+        [sys.executable, "-m", "catchmap", *argv, "--jsonl", str(stream)],
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 300  # a guard against a hang, not a timing
+    while child.poll() is None and time.monotonic() < deadline:
+        if stream.exists() and stream.read_text().count("\n") >= 3:
+            break
+        time.sleep(0.2)
+    assert child.poll() is None, "the campaign ended before it could be stopped"
+    return child
+
+
+def test_sigterm_to_the_campaign_ends_it_as_ctrl_c_does_and_its_workers_quietly(tmp_path):
+    """Issue 27, C14: the workers printed tracebacks (BrokenPipeError, or the parent's
+    SIGTERM handler's KeyboardInterrupt, which they had inherited)."""
+    stream = tmp_path / "s.jsonl"
+    child = _campaign_child(stream)
+    os.kill(child.pid, signal.SIGTERM)  # the parent alone, as a service manager does
+    _, err = child.communicate(timeout=120)
+    assert child.returncode == 1
+    for said in ("Traceback", "BrokenPipeError", "KeyboardInterrupt"):
+        assert said not in err, err
+    message = err.replace("\r", "\n").strip().splitlines()[-1]
+    lines = stream_lines(stream)
+    assert message.startswith("catchmap eval: error: interrupted: ") and "--resume" in message
+    assert len(lines) >= 3 and f"{len(lines) - 1} of 400 throws are kept" in message
+
+
+def test_workers_end_with_their_campaign_when_it_is_killed(tmp_path):
+    stream = tmp_path / "s.jsonl"
+    child = _campaign_child(stream)
+    os.kill(child.pid, signal.SIGKILL)
+    # The workers hold the child's standard error open: it ends when they have ended.
+    _, err = child.communicate(timeout=60)
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err

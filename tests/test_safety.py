@@ -209,3 +209,104 @@ def test_fields_that_cannot_be_floats_are_no_measurement(ball):
         assert command.phase == "wait" and not command.failure
     command = controller.step(10**400, None, JointState(Q_READY.copy(), np.zeros(4)))
     assert command.phase == "wait" and np.all(np.isfinite(command.tau))
+
+
+class _RaisingJoints:
+    """A joint sensor whose driver raises ``error`` when its angles are read."""
+
+    def __init__(self, error: Exception) -> None:
+        self.error = error
+
+    @property
+    def q(self):
+        raise self.error
+
+    qd = q
+
+
+@pytest.mark.parametrize(
+    "error", [RuntimeError("bus fault"), ValueError("bad frame"), KeyError("q"), OSError(5, "I/O")]
+)
+@pytest.mark.parametrize("phase", ["wait", "hold"])
+def test_a_joint_sensor_that_raises_latches_the_fault_and_keeps_the_compiled_cycles(error, phase):
+    """Issue 27, C1: anything but AttributeError from the sensor went through step(), and
+    the compiled cycles were switched off for the controller's life."""
+    controller = CatchController(ROBOT, load_default_mapping(ROBOT))
+    compiled = controller._compiled
+    controller.phase = phase
+    command = controller.step(0.0, None, _RaisingJoints(error))
+    assert command.phase == "fault" and "joint state" in command.failure
+    assert np.all(np.isfinite(command.tau)) and np.all(np.abs(command.tau) <= ROBOT.tau_max)
+    assert controller._compiled is compiled and compiled is not None
+    controller.reset()
+    controller.phase = "hold"
+    command = controller.step(0.001, None, JointState(Q_READY.copy(), np.zeros(4)))
+    assert command.phase == "hold"
+
+
+def _ball_at(k: int) -> BallState:
+    k = min(k, len(THROW.t_s) - 1)
+    return BallState(k * 1e-3, THROW.p_world[k], V0, acceleration(V0))
+
+
+def _same(a, b) -> bool:
+    arrays = ("tau", "q_fingers", "q_des", "qd_des")
+    same = all(np.array_equal(getattr(a, n), getattr(b, n)) for n in arrays)
+    return same and (a.phase, a.failure, a.started) == (b.phase, b.failure, b.started)
+
+
+@pytest.mark.parametrize("name", ["direct", "direct0", "predictive", "predict-once"])
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_a_controller_copies_and_its_copy_steps_as_it_does(name, how):
+    """Issue 27, C2: CasADi's and Ruckig's objects made every controller impossible to
+    pickle or deep-copy."""
+    import copy
+    import pickle
+
+    from catchmap.control.registry import make_controller
+
+    def copied(controller):
+        if how == "pickle":
+            return pickle.loads(pickle.dumps(controller))
+        return copy.deepcopy(controller)
+
+    joints = JointState(Q_READY.copy(), np.zeros(4))
+    controller = make_controller(name, ROBOT, load_default_mapping(ROBOT))
+    twin = copied(controller)  # as built
+    for k in range(40):
+        assert _same(
+            twin.step(k * 1e-3, _ball_at(k), joints), controller.step(k * 1e-3, _ball_at(k), joints)
+        )
+    if name.startswith("direct"):  # the mapping's tracking, mid-throw
+        assert controller.phase == "track"
+        twin = copied(controller)
+        for k in range(40, 80):
+            a = controller.step(k * 1e-3, _ball_at(k), joints)
+            assert _same(twin.step(k * 1e-3, _ball_at(k), joints), a)
+    controller.reset()
+    twin = copied(controller)  # between throws
+    for k in range(20):
+        assert _same(
+            twin.step(k * 1e-3, _ball_at(k), joints), controller.step(k * 1e-3, _ball_at(k), joints)
+        )
+
+
+@pytest.mark.parametrize("name", ["direct", "predictive"])
+def test_a_controller_mid_trajectory_says_how_to_get_one_instead(name):
+    import copy
+
+    from catchmap.control.registry import make_controller
+
+    controller = make_controller(name, ROBOT, load_default_mapping(ROBOT))
+    joints = JointState(Q_READY.copy(), np.zeros(4))
+    for k in range(10):
+        controller.step(k * 1e-3, _ball_at(k), joints)
+    for k in range(10, 60):  # the ball lost: the arm brakes (a Ruckig trajectory)
+        controller.step(k * 1e-3, None, joints)
+    assert controller.phase in ("brake", "hold")
+    with pytest.raises(
+        TypeError,
+        match=r"copied while its (brake|hold) phase is under way.*"
+        r"catchmap\.control\.registry\.make_controller",
+    ):
+        copy.deepcopy(controller)

@@ -35,6 +35,7 @@ from catchmap.errors import (
     InvalidParameter,
     MappingError,
     MappingFileError,
+    SimulationError,
     ThrowFileError,
     UnreachableThrow,
 )
@@ -88,6 +89,7 @@ __all__ = [
     "InvalidParameter",
     "MappingError",
     "MappingFileError",
+    "SimulationError",
     "ThrowFileError",
     "UnreachableThrow",
 ]

@@ -21,5 +21,10 @@ class MappingError(CatchmapError):
     """The mapping cannot be evaluated: the inverse of l_c did not converge, or bad input."""
 
 
+class SimulationError(CatchmapError):
+    """A throw that cannot be simulated: MuJoCo found the scene unstable and reset it, the
+    loop did not end within its steps, or a recorded flight is no ball's."""
+
+
 class MappingFileError(CatchmapError):
     """A learned mapping file is unreadable, or was made for another arm or profile."""

@@ -163,9 +163,10 @@ class CompiledCycles:
         guard, shield, hand = c._guard, c.shield, c.hand
         if guard.fault or not hand.settled or True in shield.engaged.tolist():
             return None
-        q, qd = getattr(joints, "q", None), getattr(joints, "qd", None)
-        if not (_vector4(q) and _vector4(qd)):
+        measured = _joint_vectors(joints)
+        if measured is None:
             return None
+        q, qd = measured
         hold_q = c._hold_q
         self._pose[:], self._fingers[:] = hold_q, hand._target
         inputs = self._in
@@ -204,9 +205,10 @@ class CompiledCycles:
             return None  # the guard's clock would replace it
         if type(ball) is not BallState or ball.valid is not True or type(ball.t_s) is not float:
             return None
-        q, qd = getattr(joints, "q", None), getattr(joints, "qd", None)
-        if not (type(joints) is JointState and _vector4(q) and _vector4(qd)):
+        measured = _joint_vectors(joints)
+        if measured is None:
             return None
+        q, qd = measured
         p, v, a = ball.p, ball.v, ball.a
         if not (_vector3(p) and _vector3(v) and _vector3(a)):
             return None
@@ -341,6 +343,16 @@ def compiled_cycles(controller) -> CompiledCycles | None:
     if not np.array_equal(controller._guard._tau_low, -controller.servo.tau_max):
         return None
     return CompiledCycles(controller, lib)
+
+
+def _joint_vectors(joints) -> tuple[np.ndarray, np.ndarray] | None:
+    """(q, q̇) of a :class:`JointState` of 4-vectors of floats, the C's inputs; None for
+    anything else, which the guard's cycle reads (a sensor object whose fields may raise
+    is never read here)."""
+    if type(joints) is not JointState:
+        return None
+    q, qd = joints.q, joints.qd
+    return (q, qd) if _vector4(q) and _vector4(qd) else None
 
 
 def _vector4(x) -> bool:

@@ -128,6 +128,13 @@ class CatchController:
     (motion start), ``t_catch_s``, ``t_rest_s``, ``failure``, ``alpha`` (this throw's
     corrected coefficients), ``alpha_learned`` (whether they were corrected from α*,
     or from 0 for a flight outside α*'s speeds).
+
+    A controller can be pickled and deep-copied before or while tracking a throw and after
+    ``reset()``: the copy builds its compiled parts again and steps as the original does.
+    Not while a Ruckig trajectory of its is under way (the follow-through, the brake, the
+    rest after them; a predictive controller's plan): Ruckig's objects cannot be copied,
+    and a TypeError says so. A worker process makes its own controller by name instead,
+    :func:`catchmap.control.registry.make_controller` (what campaigns do).
     """
 
     def __init__(
@@ -181,10 +188,30 @@ class CatchController:
         self.reset()
 
     def __getstate__(self) -> dict:
-        return {**self.__dict__, "_compiled": None}  # C buffers: built again for the copy
+        """What a copy is made of (pickle, ``copy.deepcopy``): everything but the C parts
+        (the compiled mapping and cycles, CasADi and ctypes objects), which the copy builds
+        again from the same settings, the mapping's warm start kept.
+
+        Raises:
+            TypeError: a Ruckig trajectory of this controller is under way (see the class's
+                docstring).
+        """
+        if self._phase_object is not None:
+            raise _not_copyable(self, f"its {self.phase} phase")
+        state = {**self.__dict__, "_compiled": None, "fast": None}
+        if self.fast is not None:
+            state["_fast_warm"] = self.fast.q_map.copy()
+        return state
 
     def __setstate__(self, state: dict) -> None:
+        warm = state.pop("_fast_warm", None)
         self.__dict__.update(state)
+        if warm is not None:
+            from catchmap.mapping.fast import FastMapping
+
+            self.fast = FastMapping(self.mapping)
+            # What the compiled mapping carries from cycle to cycle: α and the warm start.
+            self.fast.start(self.mapping.zero_alpha() if self.alpha is None else self.alpha, warm)
         self._compiled = compiled_cycles(self) if type(self) is CatchController else None
 
     def reset(self) -> None:
@@ -236,8 +263,9 @@ class CatchController:
                     command = compiled.hold(time_s, joints)
                 else:
                     command = compiled.track(time_s, ball, joints)
-            except Exception:  # raised before its C ran: nothing changed, the guard's cycle runs
-                command, self._compiled, self._premapped = None, None, False
+            except Exception:  # raised before its C ran: nothing changed, the guard's cycle
+                # runs this one (a bad input is this cycle's: the next one is compiled again)
+                command, self._premapped = None, False
             if command is not None:
                 if self._guard.fault:  # raised after (CompiledCycles.track): a fault
                     self.phase, self.failure = "fault", self._guard.fault
@@ -459,6 +487,16 @@ class CatchController:
 def _time_to(s: float, s_dot: float) -> float | None:
     """The time until s reaches 0 at its rate ṡ [s]; None where it does not rise."""
     return -s / s_dot if s_dot > 0 else None
+
+
+def _not_copyable(controller, what: str) -> TypeError:
+    """The refusal to copy ``controller`` while ``what`` (Ruckig's) is under way."""
+    return TypeError(
+        f"a {type(controller).__name__} cannot be copied while {what} is under way "
+        "(Ruckig's trajectories cannot be pickled): copy it before the throw or after "
+        "reset(), or make one in each worker by name with "
+        "catchmap.control.registry.make_controller(name, robot, learned, config)"
+    )
 
 
 class _Unguarded:

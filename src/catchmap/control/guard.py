@@ -3,11 +3,11 @@
 :class:`Guard` wraps any :class:`catchmap.control.types.Controller`: inputs that are not
 finite or not physical are not passed on (a ball state with NaN, inf or absurd values is
 no measurement; a time that is not finite or goes backwards is replaced by the last time
-plus one period); a joint state that is not finite, or an exception from the controller,
-latches a documented safe behaviour for the rest of the throw (gravity compensation with
-joint damping at the measured pose, or at the last valid one); and every command leaves
-finite, within the torque limits, with finite finger targets within their range. So
-``step()`` never raises and never commands NaN.
+plus one period); a joint state that is not finite or cannot be read (a sensor that
+raises), or an exception from the controller, latches a documented safe behaviour for the
+rest of the throw (gravity compensation with joint damping at the measured pose, or at the
+last valid one); and every command leaves finite, within the torque limits, with finite
+finger targets within their range. So ``step()`` never raises and never commands NaN.
 """
 
 from __future__ import annotations
@@ -73,11 +73,12 @@ def sane_ball(ball: BallState | None) -> BallState | None:
 
 
 def sane_joints(joints: JointState, nq: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """(q, qd) if the joint state is finite and physical, else None."""
+    """(q, qd) if the joint state is finite and physical, else None (a sensor that raises
+    anything when read, or gives what is not ``nq`` floats, is a fault as NaN is)."""
     try:
         q = _bounded(joints.q, nq, MAX_JOINT_ANGLE_RAD)
         qd = _bounded(joints.qd, nq, MAX_JOINT_SPEED_RAD_S)
-    except AttributeError:
+    except Exception:  # a failing joint sensor: no measurement
         return None
     return None if q is None or qd is None else (q, qd)
 

@@ -39,7 +39,7 @@ import numpy as np
 from catchmap.arm.robot import Q_READY, Robot
 from catchmap.ball.flight import _Accel, _hermite, rk4_step
 from catchmap.ball.params import DEFAULT_BALL, BallParams
-from catchmap.control.direct import CatchController, ControllerConfig
+from catchmap.control.direct import CatchController, ControllerConfig, _not_copyable
 from catchmap.errors import InvalidParameter, MappingError
 from catchmap.mapping.learned import LearnedMapping
 
@@ -179,6 +179,20 @@ class PredictiveController(CatchController):
         self.once, self.replan_s, self.ball = once, replan_s, ball
         self._limits = (list(robot.qd_max), [config.brake_jerk] * robot.nq)
         self.efforts = EFFORTS
+
+    def __getstate__(self) -> dict:
+        """As :class:`CatchController`'s, less the Ruckig objects a plan is made with
+        (built again for the next plan).
+
+        Raises:
+            TypeError: a plan (a Ruckig trajectory) is under way.
+        """
+        state = super().__getstate__()
+        if self._trajectory is not None:
+            raise _not_copyable(self, "its plan")
+        for name in ("_otg", "_inp", "_new_trajectory", "_ok"):
+            state.pop(name, None)
+        return state
 
     def reset(self) -> None:
         """Back to waiting, before a new throw."""

@@ -4,12 +4,15 @@ finished throw streamed to a JSON Lines file so that nothing finished is lost, s
 from __future__ import annotations
 
 import json
+import os
 import signal
+import socket
+import sys
 import threading
 import time
 import traceback
 from contextlib import closing, contextmanager
-from dataclasses import replace
+from dataclasses import MISSING, fields, replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -18,10 +21,20 @@ import numpy as np
 from catchmap.ball.throw import Throw
 from catchmap.errors import CatchmapError
 from catchmap.evaluation.episode import build_rig, run_throw
-from catchmap.evaluation.record import ThrowRecord, json_ready, record_dict, record_from_dict
+from catchmap.evaluation.record import ThrowRecord, json_ready, record_dict
 from catchmap.evaluation.stats import Summary, summarize
+from catchmap.reading import integer, number, parse_json, shown
 
 BACKENDS = ("process", "ray")
+# How long a Ray cluster's head may take to accept a connection [s]; one that does not
+# is not there (a closed port refuses at once).
+RAY_CONNECT_S = 5.0
+# A stream's bounds: no campaign has more throws, no record longer text or more joints.
+MAX_STREAM_INDEX = 2**63 - 1
+MAX_STREAM_TEXT = 100_000
+MAX_STREAM_JOINTS = 16
+MAX_STREAM_STEPS = 10**12
+STREAM_FIX = "remove the file, or write to another one"
 
 
 class Finished(NamedTuple):
@@ -68,16 +81,38 @@ def describe(exc: BaseException) -> str:
 _WORKER: dict = {}
 
 
-def _init_worker(rig_options: dict, keep_trace: bool) -> None:
-    import signal
-
+def _init_worker(rig_options: dict, keep_trace: bool, parent: int) -> None:
     # Ctrl-C reaches the whole process group: the parent alone handles it (keeps the
-    # finished throws, stops the pool); a worker would only print a traceback.
+    # finished throws, stops the pool); a worker would only print a traceback. SIGTERM
+    # (the pool's end, or one sent to the group) ends a worker at once and quietly: it
+    # must not inherit the parent's handler, which raises KeyboardInterrupt.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _end_with(parent)
     _WORKER["runner"] = Runner(rig_options, keep_trace)
 
 
+def _end_with(parent: int) -> None:
+    """End this worker (SIGTERM) when its parent process ends, however it ends: a worker
+    left behind would finish its throws and die on a BrokenPipeError traceback sending
+    them. Linux's parent-death signal; elsewhere, a worker whose parent is gone ends
+    before its next throw (:func:`_run_one`)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    _WORKER["parent"] = parent
+    if os.getppid() != parent:  # it ended before the signal was asked for
+        os._exit(0)
+
+
 def _run_one(throw: Throw) -> Finished:
+    if os.getppid() != _WORKER["parent"]:
+        os._exit(0)  # the parent is gone: nobody will read this throw
     return _WORKER["runner"].run(throw)
 
 
@@ -91,7 +126,7 @@ def _process_results(throws, workers: int, rig_options: dict, keep_trace: bool):
     import multiprocessing as mp
 
     context = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-    init = (rig_options, keep_trace)
+    init = (rig_options, keep_trace, os.getpid())
     with context.Pool(workers, initializer=_init_worker, initargs=init) as pool:
         yield from pool.imap(_run_one, throws, chunksize=4)
 
@@ -104,23 +139,88 @@ def _import_ray():
     return ray
 
 
+def ray_address(address: str) -> tuple[str, int]:
+    """The (host, port) of a Ray cluster's address, ``HOST:PORT`` (``ray://HOST:PORT``:
+    Ray Client's).
+
+    Raises:
+        CatchmapError: anything else, in one line.
+    """
+    text = address.removeprefix("ray://")
+    host, colon, port = text.rpartition(":")
+    if host.startswith("[") and host.endswith("]"):  # [IPv6]:PORT
+        host = host[1:-1]
+    valid = port.isascii() and port.isdigit() and len(port) <= 5 and 1 <= int(port) <= 65535
+    if not (colon and host and valid) or any(c.isspace() for c in host):
+        raise CatchmapError(
+            f"--address {address!r} is not a Ray cluster's address HOST:PORT (a port in "
+            "1-65535); give its head node's, e.g. HEAD_HOST:6379"
+        )
+    return host, int(port)
+
+
+def check_ray_address(address: str, timeout_s: float = RAY_CONNECT_S) -> None:
+    """That something accepts connections at the Ray cluster's ``address`` within
+    ``timeout_s`` [s] (Ray itself retries an address nobody answers at for minutes).
+
+    Raises:
+        CatchmapError: an address that is not ``HOST:PORT``, or nothing there.
+    """
+    host, port = ray_address(address)
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        if isinstance(exc, ConnectionRefusedError):
+            why = "nothing listens there"
+        elif isinstance(exc, TimeoutError):
+            why = f"no answer within {timeout_s:g} s"
+        else:
+            why = " ".join(str(exc.strerror or exc).split())[:200]
+        raise CatchmapError(
+            f"--address {address}: cannot reach a Ray cluster there ({why}); start one with "
+            "`ray start --head` on that host, or leave --address out for a local Ray"
+        ) from None
+
+
 def _start_ray(ray, address: str | None, workers: int) -> None:
     """Connect to the Ray cluster at ``address``, or start a local Ray on loopback."""
     import logging
 
     options = {"include_dashboard": False, "logging_level": logging.WARNING}
+    environment = {}
     if address is None:
         options.update(address="local", num_cpus=workers or None, _node_ip_address="127.0.0.1")
     else:
         options.update(address=address)
+        # Something answers there (check_ray_address), but it may not be Ray: one try of
+        # Ray's (about 35 s) says so, not its default of 20 (unless the user set it).
+        environment = {"RAY_gcs_server_port_wait_time_s": "1"}
     try:
-        ray.init(**options)
-    except (ConnectionError, ValueError, RuntimeError) as exc:
+        with _environment(environment):
+            ray.init(**options)
+    except Exception as exc:  # Ray's own errors on a failed start are of many kinds
         message = " ".join(str(exc).split())[:200]
+        if address is None:
+            raise CatchmapError(
+                f"cannot start a local Ray ({message}); use --backend process"
+            ) from None
         raise CatchmapError(
             f"--address {address}: cannot connect to a Ray cluster there ({message}); "
             "start one with `ray start --head` or leave --address out for a local Ray"
         ) from None
+
+
+@contextmanager
+def _environment(values: dict):
+    """``os.environ`` with ``values`` where it does not set them already, for the block."""
+    added = {k: v for k, v in values.items() if k not in os.environ}
+    os.environ.update(added)
+    try:
+        yield
+    finally:
+        for key in added:
+            os.environ.pop(key, None)
 
 
 def _portable(rig_options: dict) -> dict:
@@ -169,7 +269,8 @@ class RecordStream:
     The first line names the campaign, ``{"catchmap_eval": <campaign>}``; each further
     line is a throw's record (:func:`catchmap.evaluation.record.record_dict`) with its
     ``index`` in the campaign and its ``sim_steps``. A last line cut short (the process
-    killed while writing it) is dropped on resume.
+    killed while writing it) is dropped on resume; every other line is read through
+    :mod:`catchmap.reading` and checked field by field (:func:`stream_record`).
 
     Args:
         path: the file. campaign: what identifies the campaign, JSON values (the throws'
@@ -179,14 +280,19 @@ class RecordStream:
 
     Raises:
         CatchmapError: the file holds throws and ``resume`` is False; it holds another
-            campaign; it is not such a file.
+            campaign; it is not such a file (a line that is not a record names the line).
     """
 
     def __init__(self, path, campaign: dict, resume: bool = False) -> None:
         self.path, self.campaign = Path(path), json_ready(campaign)
-        self._lines: dict[int, dict] = {}
+        # index -> (the line it was read from, None: written here; its record)
+        self._lines: dict[int, tuple[int | None, ThrowRecord]] = {}
         self._good_bytes = 0  # the length of the file's complete lines
         self._file = None
+        if self.path.exists() and not self.path.is_file():
+            raise CatchmapError(
+                f"{self.path} is not a regular file; give a file's path to stream the throws to"
+            )
         exists = self.path.is_file() and self.path.stat().st_size > 0
         if exists and not resume:
             raise CatchmapError(
@@ -210,46 +316,49 @@ class RecordStream:
         raw = self.path.read_bytes()
         lines = raw.split(b"\n")
         complete = lines[:-1]  # what follows the last newline is cut short, or empty
-        try:
-            header = json.loads(complete[0])["catchmap_eval"]
-        except (IndexError, ValueError, KeyError, TypeError):
+        header = _json_line(self.path, 1, complete[0]) if complete else None
+        if not (isinstance(header, dict) and set(header) == {"catchmap_eval"}) or not (
+            isinstance(header["catchmap_eval"], dict)
+        ):
             raise CatchmapError(
                 f"{self.path} is not a catchmap eval stream (no campaign on its first line); "
-                "remove it or write to another file"
-            ) from None
+                f"{STREAM_FIX}"
+            )
+        header = header["catchmap_eval"]
         for key in sorted(set(header) | set(self.campaign)):
             theirs, ours = header.get(key), self.campaign.get(key)
             if theirs != ours:
                 raise self._refuse(f"it holds another campaign ({key} {theirs} there, {ours} here)")
-        for number, line in enumerate(complete[1:], start=2):
-            try:
-                doc = json.loads(line)
-                self._lines[int(doc["index"])] = doc
-            except (ValueError, KeyError, TypeError):
+        for line_no, line in enumerate(complete[1:], start=2):
+            where = f"{self.path}: line {line_no}"
+            index, record = stream_record(_json_line(self.path, line_no, line), where)
+            if index in self._lines:
                 raise CatchmapError(
-                    f"{self.path}: line {number} is not a throw's record; remove the file"
-                ) from None
+                    f"{where} holds throw {index} again (line {self._lines[index][0]} "
+                    f"holds it); {STREAM_FIX}"
+                )
+            self._lines[index] = (line_no, record)
         self._good_bytes = len(raw) - len(lines[-1])
 
     def recorded(self, throws: list[Throw]) -> dict[int, Finished]:
         """The throws the file holds, by index in ``throws``, checked to be theirs."""
         done = {}
-        for index, doc in self._lines.items():
-            name = doc.get("name")
-            if not 0 <= index < len(throws) or throws[index].name != name:
-                raise self._refuse(f"its throw {index} is {name}, not one of this campaign's")
-            fields = {k: v for k, v in doc.items() if k != "index"}
-            try:
-                record = record_from_dict(fields)
-                done[index] = Finished(record, record.sim_steps)
-            except (KeyError, TypeError, ValueError):
+        for index, (line_no, record) in self._lines.items():
+            if not index < len(throws) or throws[index].name != record.name:
                 raise self._refuse(
-                    f"its throw {index} is not a record this version reads"
-                ) from None
+                    f"its line {line_no}, throw {index} {shown(record.name)}, is not one of "
+                    "this campaign's"
+                )
+            done[index] = Finished(record, record.sim_steps)
         return done
 
     def append(self, index: int, finished: Finished) -> None:
-        """Write one finished throw's line, flushed, so that it survives what comes next."""
+        """Write one finished throw's line, flushed, so that it survives what comes next.
+
+        Raises:
+            CatchmapError: it cannot be written (a full disk): the file keeps the lines
+                written before, and is closed.
+        """
         try:
             if self._file is None:
                 self._file = self.path.open("r+b" if self._good_bytes else "wb")
@@ -261,22 +370,125 @@ class RecordStream:
             self._file.write(self._line(line))
             self._file.flush()
         except OSError as exc:
-            raise CatchmapError(f"cannot write {self.path}: {exc.strerror}") from None
-        self._lines[index] = line
+            self.abandon()  # its buffer would fail again on close, hiding this error
+            raise CatchmapError(
+                f"cannot write {self.path}: {exc.strerror or exc}; free some space there, "
+                "or write to another file (--resume continues it)"
+            ) from None
+        self._lines[index] = (None, finished.record)
 
     @staticmethod
     def _line(doc: dict) -> bytes:
         return (json.dumps(json_ready(doc), allow_nan=False) + "\n").encode()
 
     def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
+        """Close the file.
+
+        Raises:
+            CatchmapError: closing it failed (what it held unwritten is lost).
+        """
+        file, self._file = self._file, None
+        if file is not None:
+            try:
+                file.close()
+            except OSError as exc:
+                raise CatchmapError(
+                    f"cannot write {self.path}: {exc.strerror or exc}; free some space there, "
+                    "or write to another file (--resume continues it)"
+                ) from None
+
+    def abandon(self) -> None:
+        """Close the file, its own errors ignored: another error is on its way, the first
+        one, which is what is reported (what was flushed is kept)."""
+        file, self._file = self._file, None
+        if file is not None:
+            try:
+                file.close()
+            except OSError:
+                pass
 
     def remove(self) -> None:
         """Remove the file (its throws are kept elsewhere, in full)."""
         self.close()
         self.path.unlink(missing_ok=True)
+
+
+def _json_line(path: Path, line_no: int, line: bytes):
+    """A stream's line as a JSON value (bounded: :func:`catchmap.reading.parse_json`)."""
+    where = f"{path}: line {line_no}"
+    try:
+        text = line.decode("utf-8")
+    except UnicodeDecodeError:
+        raise CatchmapError(f"{where} is not UTF-8 text; {STREAM_FIX}") from None
+    return parse_json(text, where, CatchmapError, STREAM_FIX)
+
+
+def stream_record(doc, where: str) -> tuple[int, ThrowRecord]:
+    """A stream line's (index, record), every field checked to be what
+    :meth:`RecordStream.append` writes: its type, a number finite (null: NaN), a count
+    within its bounds, the reason one a record can have.
+
+    Raises:
+        CatchmapError: ``"<where>: <field> ..."`` for the first wrong field.
+    """
+    from catchmap.evaluation.monitor import MISS_REASONS
+
+    if not isinstance(doc, dict):
+        raise CatchmapError(f"{where} is not a throw's record ({shown(doc)}); {STREAM_FIX}")
+    index = integer(
+        doc.get("index"), f"{where}: index", 0, MAX_STREAM_INDEX, CatchmapError, STREAM_FIX
+    )
+    known = {f.name: f for f in fields(ThrowRecord)}
+    for key in doc:
+        if key != "index" and key not in known:
+            raise CatchmapError(f"{where}: {shown(key)} is not a record's field; {STREAM_FIX}")
+    values = {}
+    for name, f in known.items():
+        if name in doc:
+            values[name] = _field(doc[name], f.type, f"{where}: {name}")
+        elif f.default is MISSING:
+            raise CatchmapError(f"{where}: the record has no {name!r}; {STREAM_FIX}")
+    record = ThrowRecord(**values)
+    reasons = ("", *MISS_REASONS, "unreachable", "error")
+    if record.reason not in reasons or record.success != (record.reason == ""):
+        raise CatchmapError(
+            f"{where}: reason {shown(record.reason)} with success {record.success} is no "
+            f'record\'s (a catch has reason "", a miss one of {", ".join(reasons[1:])}); '
+            f"{STREAM_FIX}"
+        )
+    return index, record
+
+
+def _field(value, kind: str, where: str):
+    """A record's field of type ``kind`` (its annotation) from a stream's JSON value."""
+    if kind == "str":
+        if not isinstance(value, str) or len(value) > MAX_STREAM_TEXT:
+            raise CatchmapError(
+                f"{where} must be text of at most {MAX_STREAM_TEXT} characters, got "
+                f"{shown(value)}; {STREAM_FIX}"
+            )
+        return value
+    if kind in ("bool", "bool | None"):
+        if not (isinstance(value, bool) or (value is None and kind == "bool | None")):
+            also = " or null" if kind == "bool | None" else ""
+            raise CatchmapError(
+                f"{where} must be true or false{also}, got {shown(value)}; {STREAM_FIX}"
+            )
+        return value
+    if kind == "int":
+        return integer(value, where, 0, MAX_STREAM_STEPS, CatchmapError, STREAM_FIX)
+    if kind in ("float", "float | None"):
+        if value is None:
+            return None if kind == "float | None" else float("nan")
+        return number(value, where, -1e300, 1e300, CatchmapError, STREAM_FIX)
+    if kind == "list":
+        if not isinstance(value, list) or not 1 <= len(value) <= MAX_STREAM_JOINTS:
+            raise CatchmapError(
+                f"{where} must be a list of 1 to {MAX_STREAM_JOINTS} numbers, got "
+                f"{shown(value)}; {STREAM_FIX}"
+            )
+        return [_field(v, "float", f"{where}[{k}]") for k, v in enumerate(value)]
+    raise TypeError(f"a record's field of type {kind} has no check")  # a new field: add one
 
 
 def write_trace(path: Path, name: str, trace: list) -> None:
@@ -326,6 +538,8 @@ def evaluate_many(
     """
     if backend not in BACKENDS:
         raise CatchmapError(f"backend must be one of {', '.join(BACKENDS)}, got {backend}")
+    if address is not None:
+        ray_address(address)
     rig_options = {
         "profile": profile,
         "mapping_path": mapping_path,
@@ -336,13 +550,15 @@ def evaluate_many(
     }
     finished = stream.recorded(throws) if stream is not None else {}
     todo = [i for i in range(len(throws)) if i not in finished]
+    pending = [throws[i] for i in todo]
+    if pending and backend == "ray" and address is not None:
+        check_ray_address(address)
     start = time.perf_counter()
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=len(throws), initial=len(finished), desc="throws", unit="throw")
-    pending = [throws[i] for i in todo]
     if not pending:  # all kept already: no workers to start
         results = (done for done in ())
     elif backend == "ray":
@@ -353,6 +569,10 @@ def evaluate_many(
         with _ctrl_c_latched() as interrupted:
             indexed = zip(todo, results, strict=False)
             _collect(indexed, results, finished, stream, trace_dir, bar, interrupted)
+    except BaseException:
+        if stream is not None:
+            stream.abandon()  # the error on its way is the one to report, not the file's
+        raise
     finally:
         if bar is not None:
             bar.close()
@@ -366,9 +586,11 @@ def evaluate_many(
 
 @contextmanager
 def _ctrl_c_latched():
-    """While the campaign runs (in the main thread), a Ctrl-C is also latched: CPython
-    drops a KeyboardInterrupt raised while a finalizer runs, and the campaign would then
-    go on to the end; the latch stops it at the next finished throw. Yields the latch."""
+    """While the campaign runs (in the main thread), a Ctrl-C or a SIGTERM raises
+    KeyboardInterrupt (what every caller reads as an interruption: the finished throws
+    are kept) and is also latched: CPython drops a KeyboardInterrupt raised while a
+    finalizer runs, and the campaign would then go on to the end; the latch stops it at
+    the next finished throw. The handlers before are put back after. Yields the latch."""
     latch = threading.Event()
     if threading.current_thread() is not threading.main_thread():
         yield latch
@@ -378,11 +600,13 @@ def _ctrl_c_latched():
         latch.set()
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGINT, latch_and_raise)
+    signals = (signal.SIGINT, signal.SIGTERM)
+    previous = [signal.signal(signum, latch_and_raise) for signum in signals]
     try:
         yield latch
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for signum, handler in zip(signals, previous, strict=True):
+            signal.signal(signum, handler)
 
 
 def _collect(indexed, results, finished: dict, stream, trace_dir, bar, interrupted) -> None:

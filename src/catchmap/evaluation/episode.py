@@ -8,6 +8,7 @@ measured rest for the last 0.5 s.
 
 from __future__ import annotations
 
+import math
 import zlib
 from dataclasses import dataclass, field
 
@@ -18,14 +19,14 @@ from catchmap.ball.flight import flight_states
 from catchmap.ball.params import DEFAULT_BALL, BallParams
 from catchmap.ball.throw import Throw
 from catchmap.control.types import Controller, JointState
-from catchmap.errors import MappingError, UnreachableThrow
+from catchmap.errors import MappingError, SimulationError, UnreachableThrow
 from catchmap.evaluation.monitor import Monitor
 from catchmap.evaluation.record import Log, ThrowRecord
 from catchmap.mapping.fast import FastTrace
 from catchmap.mapping.mapping import Mapping
 from catchmap.mapping.trace import catch_feasibility
 from catchmap.perception.pipeline import IdealVision, make_pipeline
-from catchmap.sim.simulation import Simulation
+from catchmap.sim.simulation import Simulation, mujoco_warnings
 
 
 @dataclass
@@ -153,13 +154,29 @@ def run_throw(
     return _record(throw.name, success, reason, monitor, catch_ratio, envelope)
 
 
-def simulate(rig: Rig, throw: Throw, log: Log | None = None, trace: list | None = None) -> Monitor:
+def simulate(
+    rig: Rig,
+    throw: Throw,
+    log: Log | None = None,
+    trace: list | None = None,
+    max_steps: int | None = None,
+) -> Monitor:
     """The closed loop at the scene's time step until the throw is over (the rig reset for
     it first); returns what was measured, to be judged.
 
     Once the controller says it no longer watches the ball (``watching`` False: after the
     catch, a decline or a fault), its cycles get no ball and the cameras form no frames
-    for them: nothing reads them then (its records are the same either way)."""
+    for them: nothing reads them then (its records are the same either way).
+
+    Args:
+        max_steps: the most steps the loop takes (default: the throw's span at the scene's
+            time step, and a few more), whatever MuJoCo's clock says: one more is an error.
+
+    Raises:
+        SimulationError: MuJoCo found the scene unstable and reset it (its clock then goes
+            back to 0: the loop would replay the throw for ever), or the loop did not end
+            within ``max_steps``.
+    """
     sim, controller = rig.sim, rig.controller
     controller.reset()
     sim.reset(rig.q_start, throw)
@@ -167,23 +184,50 @@ def simulate(rig: Rig, throw: Throw, log: Log | None = None, trace: list | None 
     rig.sensor.reset(seed=zlib.crc32(throw.name.encode()))
     monitor = Monitor(sim, rig.robot, estimate_errors=rig.vision != "ideal")
     sensor, data, t_end = rig.sensor, sim.data, throw.t_s[-1] + 1.5
+    t = float(data.time)
+    if max_steps is None:
+        max_steps = math.ceil((t_end - t) / sim.dt_s) + 10 if t < t_end else 0
+    steps_left = max_steps
     watching = True
-    while data.time < t_end:
-        t = float(data.time)
-        q, qd = sim.arm_state()
-        if trace is not None:
-            trace.append((t, sim.ball_position()))
-        watching = watching and getattr(controller, "watching", True)
-        ball = sensor(t) if watching else None
-        monitor.before_step(ball)
-        command = controller.step(t, ball, JointState(q, qd))
-        if log is not None:
-            log.append(t, q, command, data.qpos)
-        sim.step(command.tau, command.q_fingers)
-        monitor.after_step(t, command, q, qd)
-        if monitor.done(t):
-            break
+    with mujoco_warnings() as said:
+        while t < t_end:
+            q, qd = sim.arm_state()
+            if trace is not None:
+                trace.append((t, sim.ball_position()))
+            watching = watching and getattr(controller, "watching", True)
+            ball = sensor(t) if watching else None
+            monitor.before_step(ball)
+            command = controller.step(t, ball, JointState(q, qd))
+            if log is not None:
+                log.append(t, q, command, data.qpos)
+            sim.step(command.tau, command.q_fingers)
+            monitor.after_step(t, command, q, qd)
+            if monitor.done(t):
+                break
+            t_next, steps_left = float(data.time), steps_left - 1
+            if not t_next > t:  # MuJoCo reset the scene (or its clock stands still)
+                raise SimulationError(_unstable(throw, sim, t, t_next, said))
+            if steps_left <= 0 and t_next < t_end:
+                raise SimulationError(
+                    f"throw {throw.name!r}: the simulation did not end within {max_steps} "
+                    f"steps (at t = {t_next:.3f} s of {float(t_end):.3f} s)"
+                )
+            t = t_next
+    if sim.instability():  # a reset that did not put the clock back (at its first steps)
+        raise SimulationError(_unstable(throw, sim, t, float(data.time), said))
     return monitor
+
+
+def _unstable(throw: Throw, sim: Simulation, t: float, t_next: float, said: list) -> str:
+    """Why the simulation of ``throw`` stopped at ``t`` [s], in one line."""
+    found = sim.instability()
+    if not found:
+        return f"throw {throw.name!r}: the simulation's clock went from {t:.4f} s to {t_next:.4f} s"
+    words = f" (MuJoCo: {said[0]})" if said else ""
+    return (
+        f"throw {throw.name!r}: MuJoCo found the simulation unstable by t = {t:.3f} s, "
+        f"{found}, and reset it{words}"
+    )
 
 
 def _record(name, success, reason, monitor: Monitor, catch_ratio: float, envelope) -> ThrowRecord:

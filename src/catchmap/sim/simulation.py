@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import mujoco
 import numpy as np
 
@@ -10,10 +13,17 @@ from catchmap.arm.profiles import get_profile
 from catchmap.arm.robot import HAND_OPEN, Q_READY
 from catchmap.ball.params import DEFAULT_BALL, BallParams
 from catchmap.ball.throw import Throw
+from catchmap.control.guard import MAX_BALL_SPEED_MPS
+from catchmap.errors import SimulationError
 from catchmap.sim.scene import SceneIndex, build_model
 
 # Share of the speed limit over which a joint's driving torque fades to zero [-].
 SERVO_SPEED_BAND = 0.05
+# The warnings on which MuJoCo resets the simulation (a state NaN, infinite or beyond
+# 1e10): its time goes back to 0 and the throw starts over from the model's rest.
+UNSTABLE_WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC")
+# MuJoCo's own words kept per throw (the first few say what went wrong).
+_KEPT_WARNINGS = 4
 
 
 class Simulation:
@@ -247,6 +257,32 @@ class Simulation:
         mujoco.mj_jac(self.model, self.data, jacp, None, self.data.xpos[body], body)
         return jacp @ self.data.qvel
 
+    def instability(self) -> str:
+        """What MuJoCo found unstable since the last :meth:`reset` (the warnings of
+        :data:`UNSTABLE_WARNINGS`, with the part of the scene each concerns), in words;
+        "" where it found nothing."""
+        found = []
+        for name in UNSTABLE_WARNINGS:
+            warning = self.data.warning[int(mujoco.mjtWarning.__members__[name])]
+            if warning.number > 0:
+                what = "position" if name == "mjWARN_BADQPOS" else "velocity or acceleration"
+                part = self._part(int(warning.lastinfo), name == "mjWARN_BADQPOS")
+                found.append(f"{name} ({what} of {part} not finite or huge)")
+        return ", ".join(found)
+
+    def _part(self, index: int, in_qpos: bool) -> str:
+        """What a qpos index (``in_qpos``) or a DOF index belongs to, in words."""
+        at = self.index
+        arm, fingers = (at.arm_qpos, at.finger_qpos) if in_qpos else (at.arm_dof, at.finger_dof)
+        ball, size = (at.ball_qpos, 7) if in_qpos else (at.ball_dof, 6)
+        if ball <= index < ball + size:
+            return "the ball"
+        if index in arm.tolist():
+            return f"J{arm.tolist().index(index) + 1}"
+        if index in fingers.tolist():
+            return "a finger joint"
+        return f"{'qpos' if in_qpos else 'DOF'} {index}"
+
     def warnings(self) -> dict[str, int]:
         """MuJoCo's warnings raised so far, by name, with their counts (empty if none)."""
         return {
@@ -294,15 +330,48 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
+@contextmanager
+def mujoco_warnings() -> Iterator[list[str]]:
+    """MuJoCo's warnings, while the block runs, kept (the first few) in the list it yields
+    rather than printed and appended to a ``MUJOCO_LOG.TXT`` in the current folder, a file
+    nobody asked for. MuJoCo's handler is one per process: the previous one comes back."""
+    said: list[str] = []
+
+    def keep(message: str) -> None:
+        if len(said) < _KEPT_WARNINGS:
+            said.append(" ".join(message.split()))
+
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(keep)
+    try:
+        yield said
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
 class _ReplayGrid:
-    """A replayed flight sampled at the simulation's steps: p, v, a at t0 + k dt."""
+    """A replayed flight sampled at the simulation's steps: p, v, a at t0 + k dt.
+
+    Raises:
+        SimulationError: the flight is faster than any ball's (``MAX_BALL_SPEED_MPS``):
+            samples that jump, which MuJoCo cannot carry a ball along (its contacts at
+            such speeds blow up).
+    """
 
     def __init__(self, throw: Throw, dt_s: float) -> None:
         from catchmap.ball.replay import Replay
 
         replay = Replay(throw)
         self.t0, self.dt_s = replay.t_start, dt_s
-        _, self.p, self.v, a = replay.grid(dt_s)
+        t, self.p, self.v, a = replay.grid(dt_s)
+        speed = np.sqrt(np.sum(self.v * self.v, axis=1))
+        fastest = int(np.argmax(speed))
+        if not speed[fastest] <= MAX_BALL_SPEED_MPS:
+            raise SimulationError(
+                f"throw {throw.name!r}: its recorded flight moves at {speed[fastest]:.3g} m/s "
+                f"at t = {t[fastest]:.3f} s, faster than a ball ({MAX_BALL_SPEED_MPS:g} m/s): "
+                "samples that jump; check the throw's rows there"
+            )
         # The constant acceleration that carries the ball from each step's state to the next
         # step's position: MuJoCo's step then lands on the flight, whatever its curvature.
         self.a = a.copy()
