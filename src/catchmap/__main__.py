@@ -353,13 +353,19 @@ def _check_mapping(args: argparse.Namespace) -> None:
 
 
 def _checked_backend(args: argparse.Namespace) -> None:
-    """Refuse --address without Ray, and Ray where it is not installed."""
+    """Refuse --address without Ray, Ray where it is not installed, and an address that is
+    not HOST:PORT or where nothing answers (before any work: Ray itself retries for
+    minutes)."""
     import importlib.util
 
     if args.address is not None and args.backend != "ray":
         raise CatchmapError("--address is a Ray cluster's; it means nothing without --backend ray")
     if args.backend == "ray" and importlib.util.find_spec("ray") is None:
         raise CatchmapError("--backend ray needs Ray: pip install 'catchmap[ray]'")
+    if args.address is not None:
+        from catchmap.evaluation.campaign import check_ray_address
+
+        check_ray_address(args.address)
 
 
 def _checked_counts(args: argparse.Namespace) -> int:
@@ -887,22 +893,20 @@ def _learn(args: argparse.Namespace) -> None:
     from catchmap.learning.learn import LearnConfig, learn_mapping
     from catchmap.mapping.learned import save_mapping
 
-    if args.n < 3 or args.heldout < 0 or args.degree < 2:
-        raise CatchmapError("--n must be >= 3, --heldout >= 0 and --degree >= 2")
     _check_file(args.out, "--out")
     _check_file(args.json, "--json", stdout=True)
-    throws = None
-    if args.throws is not None:
-        from catchmap.ball.throw_file import read_throws
-
-        throws = read_throws(args.throws)
-    config = LearnConfig(
+    config = LearnConfig(  # its fields' ranges checked here, before any work
         profile=args.profile,
         n_train=args.n,
         seed=args.seed,
         n_heldout=args.heldout,
         degree=args.degree,
     )
+    throws = None
+    if args.throws is not None:
+        from catchmap.ball.throw_file import read_throws
+
+        throws = read_throws(args.throws)
     learned, summary = learn_mapping(config, train_throws=throws, progress=True)
     save_mapping(args.out, learned)
     train, solver = summary["train"], summary["solver"]
@@ -1021,8 +1025,12 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         with _interruptible():
-            if (getattr(args, "seed", None) or 0) < 0:
-                raise CatchmapError(f"--seed must be 0 or more, got {args.seed}")
+            seed = getattr(args, "seed", None)
+            if seed is not None:
+                from catchmap.ball.scenarios import MAX_SEED
+
+                if not 0 <= seed <= MAX_SEED:
+                    raise CatchmapError(f"--seed must be in [0, {MAX_SEED}], got {seed}")
             _check_environment()
             with standard_output_kept(_stdout_outputs(args)):
                 handlers[args.command](args)
