@@ -162,9 +162,9 @@ def test_ctrl_c_keeps_finished_throws_and_says_how_to_resume(tmp_path):
     assert child.poll() is None, "the campaign ended before it could be interrupted"
     os.killpg(child.pid, signal.SIGINT)  # Ctrl-C reaches the parent and its workers
     _, err = child.communicate(timeout=120)
-    assert child.returncode == 1
+    assert child.returncode == 130
     message = err.replace("\r", "\n").strip().splitlines()[-1]
-    assert message.startswith("catchmap eval: error: interrupted: ")
+    assert message.startswith("catchmap eval: interrupted: ")
     assert "--resume" in message and "Traceback" not in err, err
     lines = stream_lines(stream)
     assert len(lines) >= 3 and f"{len(lines) - 1} of 400 throws are kept" in message
@@ -395,12 +395,12 @@ def test_sigterm_to_the_campaign_ends_it_as_ctrl_c_does_and_its_workers_quietly(
     child = _campaign_child(stream)
     os.kill(child.pid, signal.SIGTERM)  # the parent alone, as a service manager does
     _, err = child.communicate(timeout=120)
-    assert child.returncode == 1
+    assert child.returncode == 130
     for said in ("Traceback", "BrokenPipeError", "KeyboardInterrupt"):
         assert said not in err, err
     message = err.replace("\r", "\n").strip().splitlines()[-1]
     lines = stream_lines(stream)
-    assert message.startswith("catchmap eval: error: interrupted: ") and "--resume" in message
+    assert message.startswith("catchmap eval: interrupted: ") and "--resume" in message
     assert len(lines) >= 3 and f"{len(lines) - 1} of 400 throws are kept" in message
 
 

@@ -134,6 +134,11 @@ def test_any_output_path_is_written_correctly_or_refused_in_one_line(command, pl
             assert changed(before, after) == [], f"{place}: refused, yet something changed"
             return
         assert changed(before, after, _named(root, path)) == [], f"{place}: wrote elsewhere"
+        # A user's file survives unless it is the very file the command was told to write.
+        named_file = _named(root, path) if kind == "file" else ()
+        theirs = [k for k, v in before.items() if v[0] == "file" and v[2] == b"the user's"]
+        lost = [k for k in theirs if k not in named_file and after.get(k) != before[k]]
+        assert lost == [], f"{place}: the user's {lost} changed"
         written = Path(os.path.realpath(path))
         if kind == "file":
             assert written.is_file() and written.stat().st_size > 0
@@ -141,5 +146,3 @@ def test_any_output_path_is_written_correctly_or_refused_in_one_line(command, pl
                 assert (root / "out").is_symlink(), "a symlink is written through, kept"
         else:
             assert written.is_dir() and (written / MARKER).is_file()
-            assert not (written / "keep.txt").exists() or (written / "keep.txt").read_text()
-            assert before.get("out/keep.txt") == after.get("out/keep.txt")

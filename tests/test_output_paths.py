@@ -73,7 +73,8 @@ def test_the_cli_writes_through_symlinks_d1(tmp_path, capsys, monkeypatch):
     assert status == 1 and "--json /dev/stdout" in one_line_refusal(err, "eval")
     assert Path("/dev/stdout").is_symlink()
     result = run_command(["eval", "--n", "1", "--json", "/dev/stdout"])
-    assert result.returncode == 1 and "is a FIFO" in one_line_refusal(result.stderr, "eval")
+    assert "leads into /dev or /proc" in one_line_refusal(result.stderr, "eval")
+    assert result.returncode == 1
 
 
 def test_json_dash_is_standard_output_alone_w6(tmp_path, capsys, monkeypatch):
@@ -218,7 +219,7 @@ def test_a_replaced_folder_holds_only_the_new_run_and_never_a_users_file(tmp_pat
     with pytest.raises(CatchmapError, match="holds catchmap's notes output, not report output"):
         check_folder(out, "report")
     (out / MARKER).write_text('{"written_by": "catchmap", "kind": "notes", "entries": [1]}')
-    with pytest.raises(CatchmapError, match=f"no {MARKER} marker"):
+    with pytest.raises(CatchmapError, match=f"holds a.txt, .* marks the folders .* {MARKER}"):
         check_folder(out, "notes")
 
 
@@ -312,3 +313,131 @@ def test_resume_after_a_throw_file_changed_is_refused_w2(tmp_path, capsys):
     status, _, err = run_in_process([*argv, "--resume"], capsys)
     assert status == 1 and "another campaign (throws_sha256" in one_line_refusal(err, "eval")
     assert snapshot(tmp_path) == before
+
+
+def test_a_file_added_while_a_folder_is_replaced_is_never_removed(tmp_path):
+    out = tmp_path / "out"
+    with replaced_folder(out, "notes") as new:
+        (new / "a.txt").write_text("1")
+    with (
+        pytest.raises(CatchmapError, match=r"holds mine\.txt"),
+        replaced_folder(out, "notes") as new,
+    ):
+        (new / "a.txt").write_text("2")
+        (out / "mine.txt").write_text("the user's, added meanwhile")
+    assert (out / "mine.txt").read_text() == "the user's, added meanwhile"
+    assert (out / "a.txt").read_text() == "1", "the old folder left as it was"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_a_users_file_deep_inside_a_replaced_folder_is_refused(tmp_path, capsys):
+    out = tmp_path / "site"
+    with replaced_folder(out, "report") as new:
+        (new / "assets").mkdir()
+        (new / "assets" / "a.svg").write_text("ours")
+    (out / "assets" / "mine.txt").write_text("the user's")
+    with pytest.raises(CatchmapError, match=r"holds assets/mine\.txt, which catchmap did not"):
+        check_folder(out, "report")
+    (out / "assets" / "mine.txt").unlink()
+    check_folder(out, "report")
+    # A report inside a demo's folder answers for its own insides, by its own marker.
+    demo = tmp_path / "demo"
+    with replaced_folder(demo, "demo") as new, replaced_folder(new / "report", "report") as rep:
+        (rep / "index.html").write_text("ours")
+    with replaced_folder(demo / "report", "report") as rep:
+        (rep / "index.html").write_text("ours again")
+        (rep / "assets").mkdir()
+    check_folder(demo, "demo")
+    (demo / "report" / "notes.txt").write_text("the user's")
+    with pytest.raises(CatchmapError, match=r"holds notes\.txt, which catchmap did not write"):
+        check_folder(demo, "demo")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["eval", "--n", "1", "--json", "{D}/r.json", "--report", "{D}"],
+        ["eval", "--n", "1", "--trace", "{D}", "--report", "{D}"],
+        ["eval", "--n", "1", "--jsonl", "{D}/s.jsonl", "--report", "{D}"],
+        ["compare", "--n", "1", "--out", "{D}", "--report", "{D}"],
+        ["compare", "--n", "1", "--out", "{D}/cmp", "--report", "{D}"],
+    ],
+)
+def test_outputs_of_one_command_that_overlap_are_refused_before_any_work(
+    argv, tmp_path, capsys, monkeypatch
+):
+    import catchmap.evaluation.campaign as campaign
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("work started before the outputs were checked")
+
+    monkeypatch.setattr(campaign, "evaluate_many", no_work)
+    (tmp_path / "R").mkdir()
+    argv = [a.format(D=tmp_path / "R") for a in argv]
+    status, _, err = run_in_process(argv, capsys)
+    assert status == 1 and "give them apart" in one_line_refusal(err, argv[0])
+    assert list(tmp_path.iterdir()) == [tmp_path / "R"] and not any((tmp_path / "R").iterdir())
+
+
+def test_a_folder_replaced_in_a_read_only_parent_is_refused_and_keeps_its_mode(tmp_path):
+    parent = tmp_path / "ro"
+    with replaced_folder(parent / "site", "report") as new:
+        (new / "index.html").write_text("ours")
+    os.chmod(parent / "site", 0o700)
+    with replaced_folder(parent / "site", "report") as new:
+        (new / "index.html").write_text("again")
+    assert stat.S_IMODE((parent / "site").stat().st_mode) == 0o700, "its permissions kept"
+    os.chmod(parent, 0o555)
+    try:
+        with pytest.raises(CatchmapError, match="read-only"):
+            check_folder(parent / "site", "report")
+    finally:
+        os.chmod(parent, 0o755)
+
+
+def test_dev_stdout_redirected_to_a_file_is_refused_not_replaced(tmp_path):
+    import subprocess
+    import sys
+
+    with open(tmp_path / "out.txt", "w") as f:
+        result = subprocess.run(
+            [sys.executable, "-m", "catchmap", "eval", "--n", "1", "--json", "/dev/stdout"],
+            stdout=f,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=60,
+        )
+    assert result.returncode == 1
+    assert "leads into /dev or /proc" in one_line_refusal(result.stderr, "eval")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt"]
+
+
+def test_a_refusal_is_one_line_whatever_the_path_holds(tmp_path, capsys):
+    (tmp_path / "x").write_text("a file where a folder is meant")
+    for odd in ("a\rb", "a\u2028b", "a\nb", "a" * 300):
+        status, _, err = run_in_process(
+            ["eval", "--n", "1", "--json", f"{tmp_path}/{odd}/x"], capsys
+        )
+        assert status == 1
+        one_line_refusal(err, "eval")
+        status, _, err = run_in_process(["demo", "--out", f"{tmp_path}/x/{odd}/y"], capsys)
+        assert status == 1
+        one_line_refusal(err, "demo")
+    assert [p.name for p in tmp_path.iterdir()] == ["x"]
+
+
+def test_json_dash_to_a_closed_standard_output_is_refused_before_any_work(tmp_path):
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [sys.executable, "-m", "catchmap", "scene", "--out", "-"],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        timeout=60,
+        preexec_fn=lambda: os.close(1),
+    )
+    assert result.returncode == 1
+    assert "standard output is closed" in one_line_refusal(result.stderr, "scene")

@@ -8,7 +8,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from catchmap.arm.profiles import DEFAULT_PROFILE, PROFILES
-from catchmap.errors import CatchmapError
+from catchmap.errors import CatchmapError, Interrupted
 from catchmap.files import is_stdout, make_folder, write_atomic, write_json
 from catchmap.perception.pipeline import VISION_MODES
 
@@ -388,6 +388,10 @@ def _check_file(path: Path | None, flag: str, stdout: bool = False) -> None:
     (``-`` is standard output where ``stdout``)."""
     from catchmap.files import file_target
 
+    from catchmap.files import standard_output
+
+    if stdout and is_stdout(path) and standard_output() is None:
+        raise CatchmapError(f"{flag} -: standard output is closed; give a file")
     if path is None or (stdout and is_stdout(path)):
         return
     if is_stdout(path):
@@ -395,12 +399,35 @@ def _check_file(path: Path | None, flag: str, stdout: bool = False) -> None:
     file_target(path, flag)
 
 
+IN_PLACE = ("compare", "trace")  # output folders filled in place (claimed_folder), not replaced
+
+
 def _check_folder(path: Path | None, flag: str, kind: str) -> None:
     """Refuse, before any work, an output folder catchmap may not fill (`check_folder`)."""
     from catchmap.files import check_folder
 
     if path is not None:
-        check_folder(path, kind, flag)
+        check_folder(path, kind, flag, whole=kind not in IN_PLACE)
+
+
+def _check_apart(outputs: dict[str, tuple[Path | None, bool]]) -> None:
+    """Refuse, before any work, outputs of one command that overlap: two that are one path,
+    or one inside a folder that is replaced whole (``{flag: (path, replaced_whole)}``;
+    ``-`` and None left out)."""
+    given = [
+        (flag, path, whole, path.resolve())
+        for flag, (path, whole) in outputs.items()
+        if path is not None and not is_stdout(path)
+    ]
+    for flag, path, whole, real in given:
+        for other, other_path, _, other_real in given:
+            inside = whole and real in other_real.parents
+            if other != flag and (real == other_real or inside):
+                where = "is" if real == other_real else "is inside"
+                raise CatchmapError(
+                    f"{other} {other_path} {where} {flag} {path}"
+                    f"{', which is replaced whole' if inside else ''}; give them apart"
+                )
 
 
 def _throws_digest(throws: list) -> str:
@@ -499,6 +526,14 @@ def _eval(args: argparse.Namespace) -> None:
     stream_path, implicit = _stream_path(args)
     _check_trace(args)
     _check_folder(args.report, "--report", "report")
+    _check_apart(
+        {
+            "--json": (args.json, False),
+            "the stream": (stream_path, False),
+            "--trace": (args.trace, False),
+            "--report": (args.report, True),
+        }
+    )
     throws = _eval_throws(args)
     _check_mapping(args)
     stream = _eval_stream(args, stream_path, throws, vision_config)
@@ -522,7 +557,7 @@ def _eval(args: argparse.Namespace) -> None:
             controller=args.controller,
         )
     except KeyboardInterrupt:
-        raise CatchmapError(_interrupted(stream, len(throws))) from None
+        raise Interrupted(_interrupted(stream, len(throws))) from None
     source = args.throws or f"{args.scenario or 'paper'} family, seed {args.seed}"
     print(
         f"controller {args.controller}, profile {args.profile}, vision {args.vision}, "
@@ -624,6 +659,8 @@ def _compare(args: argparse.Namespace) -> None:
     _check_file(args.json, "--json", stdout=True)
     _check_folder(args.out, "--out", "compare")
     _check_folder(args.report, "--report", "report")
+    outputs = {"--json": (args.json, False), "--out": (args.out, False)}
+    _check_apart({**outputs, "--report": (args.report, True)})
     if args.resume and args.out is None:
         raise CatchmapError("--resume continues the streams in --out; give --out")
     _check_mapping(args)
@@ -662,7 +699,7 @@ def _run_comparison(args, names, throws, vision_config, workers, out):
         )
     except KeyboardInterrupt:
         kept = "nothing was kept" if streams is None else f"finished throws are in {out}"
-        raise CatchmapError(f"interrupted: {kept}; rerun with --out and --resume") from None
+        raise Interrupted(f"interrupted: {kept}; rerun with --out and --resume") from None
 
 
 def _study_points(args: argparse.Namespace) -> list[argparse.Namespace]:
@@ -1035,8 +1072,9 @@ def main(argv: list[str] | None = None) -> int:
             with standard_output_kept(_stdout_outputs(args)):
                 handlers[args.command](args)
     except CatchmapError as exc:
-        print(f"catchmap {args.command}: error: {_one_line(exc)}", file=sys.stderr)
-        return 1
+        said = "" if isinstance(exc, Interrupted) else "error: "
+        print(f"catchmap {args.command}: {said}{_one_line(exc)}", file=sys.stderr)
+        return 130 if isinstance(exc, Interrupted) else 1
     except KeyboardInterrupt:
         print(
             f"catchmap {args.command}: interrupted; nothing half-written was left "
@@ -1048,8 +1086,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _one_line(exc: Exception) -> str:
-    """An error's message on one line (a file name may hold a newline)."""
-    return " ".join(str(exc).split("\n"))
+    """An error's message on one line (a file name may hold a newline, a CR, U+2028)."""
+    return " ".join(str(exc).splitlines())
 
 
 if __name__ == "__main__":

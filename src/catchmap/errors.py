@@ -5,6 +5,10 @@ class CatchmapError(Exception):
     """Base class of every error catchmap raises on purpose."""
 
 
+class Interrupted(CatchmapError):
+    """Ctrl-C or SIGTERM ended the work; the message says what was kept (status 130)."""
+
+
 class ThrowFileError(CatchmapError):
     """A throw file is malformed, too short, or cannot be read."""
 

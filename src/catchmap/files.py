@@ -46,6 +46,11 @@ def standard_output_kept(keep: bool = True) -> Iterator[None]:
         _kept_stdout.pop()
 
 
+def standard_output():
+    """Where ``-`` writes: standard output as the command found it (None: closed)."""
+    return _kept_stdout[-1] if _kept_stdout else sys.stdout
+
+
 def is_stdout(path) -> bool:
     """Whether an output path is ``-``, standard output."""
     return path is not None and os.fspath(path) == STDOUT
@@ -79,6 +84,19 @@ def _writable(path: Path, folder: bool = False) -> bool:
     return os.access(path, mode) and bool(os.stat(path).st_mode & 0o222)
 
 
+def _through_special(path: Path) -> bool:
+    """Whether ``path`` or a symlink it leads through is in /dev or /proc (``/dev/stdout``
+    is a link to ``/proc/self/fd/1``, which leads to whatever standard output is)."""
+    current = os.path.abspath(path)
+    for _ in range(40):
+        if current.startswith(("/dev/", "/proc/")):
+            return True
+        if not os.path.islink(current):
+            return False
+        current = os.path.normpath(os.path.join(os.path.dirname(current), os.readlink(current)))
+    return False
+
+
 def file_target(path: str | os.PathLike[str], flag: str = "output") -> Path:
     """The file an output path writes: the path, or a symlink's final target.
 
@@ -90,6 +108,11 @@ def file_target(path: str | os.PathLike[str], flag: str = "output") -> Path:
     given = Path(path)
     if os.fspath(path) in ("", STDOUT):
         raise _error(f"{flag} {os.fspath(path)!r} is not a file path; give a file")
+    if _through_special(given):
+        raise _error(
+            f"{flag} {given} leads into /dev or /proc (a stream, not a file); give a file, "
+            "or - where the flag allows, for standard output"
+        )
     try:
         st = os.stat(given)  # what the path leads to, through its symlinks
     except FileNotFoundError:
@@ -127,7 +150,9 @@ def write_atomic(path: str | os.PathLike[str], content: str | bytes) -> None:
     """
     data = content.encode("utf-8") if isinstance(content, str) else content
     if is_stdout(path):
-        out = _kept_stdout[-1] if _kept_stdout else sys.stdout
+        out = standard_output()
+        if out is None:
+            raise _error("standard output is closed; give a file instead of -")
         out.write(data.decode("utf-8", errors="replace"))
         out.flush()
         return
@@ -208,17 +233,75 @@ def _write_marker(folder: Path, kind: str, entries: list[str] | None) -> None:
     write_atomic(folder / MARKER, json.dumps(doc) + "\n")
 
 
-def check_folder(path: str | os.PathLike[str], kind: str, flag: str = "output folder") -> Path:
+def _entries(folder: Path) -> tuple[list[str], list[str]]:
+    """Every entry under ``folder``, folders and files, as paths relative to it (symlinks
+    not followed) but for its own marker; and the subfolders among them that carry a
+    marker of their own (a report inside a demo), whose insides their marker answers for."""
+    found, nested = [], []
+    for root, dirs, files in os.walk(folder, followlinks=False):
+        base = Path(root).relative_to(folder)
+        marked = [d for d in dirs if _marker(Path(root) / d) is not None]
+        nested += [(base / d).as_posix() for d in marked]
+        found += [(base / name).as_posix() for name in dirs + files]
+        dirs[:] = [d for d in dirs if d not in marked]
+    return sorted(name for name in found if name != MARKER), nested
+
+
+def _foreign(path: Path, kind: str, given: Path, flag: str) -> None:
+    """Refuse a folder holding what catchmap did not write for ``kind``: anything, without a
+    marker; an entry, at any depth, that a whole folder's marker does not list."""
+    if not any(path.iterdir()):
+        return
+    marker = _marker(path)
+    if marker is None:
+        names = sorted(entry.name for entry in path.iterdir())
+        first = next((name for name in names if name != MARKER), names[0])
+        raise _error(
+            f"{flag} {given} holds {first}, which catchmap did not write; pass a new or empty "
+            f"folder, or move that file (catchmap marks the folders it fills with a {MARKER} "
+            "file; one written by an earlier version has none: remove it)"
+        )
+    if marker["kind"] != kind:
+        raise _error(
+            f"{flag} {given} holds catchmap's {marker['kind']} output, not {kind} output; "
+            "pass another folder"
+        )
+    if marker["entries"] is not None:
+        listed = set(marker["entries"])
+        found, nested = _entries(path)
+        extra = [name for name in found if name not in listed]
+        if extra:
+            raise _error(
+                f"{flag} {given} holds {extra[0]}, which catchmap did not write; pass a new "
+                "or empty folder, or move that file"
+            )
+        for name in nested:
+            inner = path / name
+            _foreign(inner, _marker(inner)["kind"], given / name, flag)
+
+
+def check_folder(
+    path: str | os.PathLike[str], kind: str, flag: str = "output folder", whole: bool = True
+) -> Path:
     """Refuse, before any work, an output folder catchmap may not fill; its absolute path
     (a symlink's target).
 
     It may be absent (its nearest existing parent writable), empty, or marked by catchmap
-    for the same ``kind`` of output; it may not be a file, read-only, the current folder
-    or one above it.
+    for the same ``kind`` of output, holding (at any depth) only what the marker lists
+    where catchmap replaces it ``whole`` (anything, where it fills it in place); it may
+    not be a file, read-only (nor its parent, where replaced whole), the current folder or
+    one above it.
     """
     if os.fspath(path) in ("", STDOUT):
         raise _error(f"{flag} {os.fspath(path)!r} is not a folder path; give a folder")
     given = Path(path)
+    try:
+        return _checked_folder(given, kind, flag, whole)
+    except OSError as exc:  # a name too long, a permission, a folder changing under us
+        raise _error(f"{flag} {given}: {exc.strerror or exc}; give another path") from None
+
+
+def _checked_folder(given: Path, kind: str, flag: str, whole: bool) -> Path:
     if given.is_symlink():
         try:
             os.stat(given)
@@ -241,30 +324,20 @@ def check_folder(path: str | os.PathLike[str], kind: str, flag: str = "output fo
     if not _writable(existing, folder=True):
         what = "is read-only" if existing == path else f"is in {existing}, which is read-only"
         raise _error(f"{flag} {given} {what}; make it writable or pass another folder")
-    names = sorted(entry.name for entry in path.iterdir()) if existing == path else []
-    if names:
-        marker = _marker(path)
-        if marker is not None and marker["kind"] != kind:
+    if existing == path:
+        if whole and not _writable(path.parent, folder=True):
             raise _error(
-                f"{flag} {given} holds catchmap's {marker['kind']} output, not {kind} output; "
-                "pass another folder"
+                f"{flag} {given} is in {path.parent}, which is read-only (the folder is "
+                "replaced whole there); make it writable or pass another folder"
             )
-        ours = set(names) if marker is not None and marker["entries"] is None else set()
-        ours |= {MARKER, *((marker or {}).get("entries") or ())}
-        foreign = [name for name in names if name not in ours]
-        if foreign:
-            unmarked = "" if marker is not None else f" (it has no {MARKER} marker)"
-            raise _error(
-                f"{flag} {given} holds {foreign[0]}, which catchmap did not write; pass a new "
-                f"or empty folder, or move that file{unmarked}"
-            )
+        _foreign(path, kind, given, flag)
     return path
 
 
 def claimed_folder(path: str | os.PathLike[str], kind: str, flag: str = "output folder") -> Path:
     """An output folder filled in place (streams kept if the run stops): checked by
     `check_folder`, created, and marked for ``kind``; its absolute path."""
-    path = check_folder(path, kind, flag)
+    path = check_folder(path, kind, flag, whole=False)
     make_folder(path)
     marker = _marker(path)
     if marker is None or marker["entries"] is not None:
@@ -283,12 +356,14 @@ def replaced_folder(
 
     Nothing of an earlier run survives (no stale file), and a failure or an interruption
     leaves the old folder as it was: the block writes into a hidden sibling, marked at the
-    end for ``kind`` with the entries it holds, swapped in by two renames (or removed on
-    failure, with the parents this call created). ``path`` is checked first by
-    `check_folder`: a file added to it since is never removed.
+    end for ``kind`` with every entry it holds, swapped in by two renames (or removed on
+    failure, with the parents this call created), with the old folder's permissions.
+    ``path`` is checked by `check_folder` first and again just before the swap: a file
+    added to it meanwhile is never removed (the run is refused instead).
     """
     import shutil
 
+    given = path
     path = check_folder(path, kind, flag)
     made = [p for p in (path.parent, *path.parent.parents) if not p.exists()]
     make_folder(path.parent)
@@ -300,8 +375,10 @@ def replaced_folder(
         raise _error(f"cannot create output folder {path}: {exc.strerror}") from None
     try:
         yield new
-        _write_marker(new, kind, sorted(entry.name for entry in new.iterdir()))
+        _write_marker(new, kind, _entries(new)[0])
         if path.exists():
+            check_folder(given, kind, flag)  # nothing of the user's appeared meanwhile
+            os.chmod(new, stat.S_IMODE(os.stat(path).st_mode))
             os.rename(path, old)
         os.rename(new, path)
     except BaseException as exc:

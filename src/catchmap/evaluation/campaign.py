@@ -540,14 +540,9 @@ def evaluate_many(
         raise CatchmapError(f"backend must be one of {', '.join(BACKENDS)}, got {backend}")
     if address is not None:
         ray_address(address)
-    rig_options = {
-        "profile": profile,
-        "mapping_path": mapping_path,
-        "vision": vision,
-        "vision_config": vision_config,
-        "estimator_config": estimator_config,
-        "controller_name": controller,
-    }
+    rig_options = {"profile": profile, "mapping_path": mapping_path, "vision": vision}
+    rig_options |= {"vision_config": vision_config, "estimator_config": estimator_config}
+    rig_options["controller_name"] = controller
     finished = stream.recorded(throws) if stream is not None else {}
     todo = [i for i in range(len(throws)) if i not in finished]
     pending = [throws[i] for i in todo]
