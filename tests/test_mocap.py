@@ -507,3 +507,70 @@ def test_a_long_recording_shows_its_progress(crowded, capsys, monkeypatch):
     flights_of(crowded)
     err = capsys.readouterr().err
     assert "crowded: linking markers" in err and "crowded: cutting flights" in err
+
+
+def _mocap_refusal(capsys, folder: Path, path: Path) -> str:
+    """``mocap path --out folder/out``: refused in one line, status 1, nothing changed."""
+    before = snapshot(folder)
+    status, _, err = run_in_process(["mocap", str(path), "--out", str(folder / "out")], capsys)
+    assert status == 1, err
+    assert changed(before, snapshot(folder)) == []
+    return one_line_refusal(err, "mocap")
+
+
+@pytest.mark.parametrize(
+    ("make", "fix"),
+    [
+        (lambda d: d / ("x" * 300 + ".tsv"), "longer than the file system allows"),
+        (lambda d: d / ("x" * 300) / "a.tsv", "longer than the file system allows"),
+        (lambda d: (d / "loop.tsv").symlink_to("loop.tsv") or d / "loop.tsv", "symlinks loop"),
+        (
+            lambda d: _write(d / "plain.tsv", _lines()) / "a.tsv",
+            "a part of the path is a file, not a folder",
+        ),
+    ],
+    ids=["long file", "long folder", "loop", "file as folder"],
+)
+def test_a_path_the_system_cannot_look_at_is_refused_with_its_fix(tmp_path, capsys, make, fix):
+    """ENAMETOOLONG, ELOOP, ENOTDIR were all 'cannot read motion-capture file (...); check
+    the path'; each now says what is wrong and how to fix it."""
+    path = make(tmp_path)
+    line = _mocap_refusal(capsys, tmp_path, path)
+    assert line.startswith(f"catchmap mocap: error: {path}: cannot be read (") and fix in line
+
+
+def test_a_recording_name_that_is_not_utf8_is_refused_before_reading(tmp_path, capsys):
+    """'bad\\xff.tsv' named its flights 'bad\\udcff-flight00', whose throw file
+    write_atomic could not encode: a UnicodeEncodeError traceback after all the work."""
+    bad = Path(os.fsdecode(os.path.join(os.fsencode(tmp_path), b"bad\xff.tsv")))
+    _write(bad, _lines())
+    line = _mocap_refusal(capsys, tmp_path, bad)
+    assert line == (
+        f"catchmap mocap: error: {str(bad)!r}: the name is not valid UTF-8 text; rename it in UTF-8"
+    )
+    with pytest.raises(ThrowFileError, match=r"not valid UTF-8 text; rename it"):
+        read_qualisys_tsv(bad)
+
+
+@pytest.mark.parametrize("name", ["two\nlines.tsv", "cr\r.tsv", "sep\u2028.tsv", "nel\x85.tsv"])
+def test_a_recording_name_with_a_control_character_is_refused(tmp_path, capsys, name):
+    """A newline in the file name went into every flight's name and throw file name."""
+    bad = _write(tmp_path / name, _lines())
+    line = _mocap_refusal(capsys, tmp_path, bad)
+    char = next(c for c in name if not c.isprintable())
+    assert line == (
+        f"catchmap mocap: error: {str(bad)!r}: the file name holds the control character "
+        f"{char!r} (U+{ord(char):04X}), which would break the lines that name its throw; "
+        "rename the file without it"
+    )
+
+
+def test_a_path_that_is_not_printable_is_quoted_in_every_message(tmp_path):
+    """A folder's newline (allowed: it names no flight) stays inside one quoted line."""
+    folder = tmp_path / "two\nlines"
+    folder.mkdir()
+    bad = _write(folder / "bad.tsv", _with_header("FREQUENCY", "abc"))
+    with pytest.raises(ThrowFileError) as info:
+        read_qualisys_tsv(bad)
+    assert str(info.value).startswith(repr(str(bad)) + ": FREQUENCY")
+    assert "\n" not in str(info.value)

@@ -13,6 +13,7 @@ from catchmap.ball import throw_file
 from catchmap.ball.throw import Throw
 from catchmap.ball.throw_file import MIN_SAMPLES, read_throw, read_throws, write_throw
 from catchmap.errors import CatchmapError, ThrowFileError
+from hostile import changed, one_line_refusal, run_in_process, snapshot
 
 
 def make_throw(n: int = 30, seed: int = 0) -> Throw:
@@ -445,3 +446,150 @@ def test_a_path_that_is_not_printable_is_quoted_so_the_message_stays_one_line(
         read_throws(folder)
     assert "\n" not in str(info.value)
     assert str(info.value).startswith(repr(str(folder / "bad.csv")))
+
+
+def _bytes_path(folder: Path, name: bytes) -> Path:
+    """``folder/name`` for a name of raw bytes (not UTF-8: Python decodes it with surrogate
+    escapes, as it does the names it lists and the arguments it is given)."""
+    return Path(os.fsdecode(os.path.join(os.fsencode(folder), name)))
+
+
+def _eval_refusal(capsys, folder: Path, throws: Path) -> str:
+    """``eval --throws throws``: refused in one line, with status 1 and nothing changed."""
+    before = snapshot(folder)
+    status, _, err = run_in_process(["eval", "--throws", str(throws)], capsys)
+    assert status == 1, err
+    assert changed(before, snapshot(folder)) == []
+    return one_line_refusal(err, "eval")
+
+
+def _unreachable(tmp_path: Path, how: str) -> tuple[Path, str]:
+    """A path that ``os.stat`` refuses other than as missing, and the fix said of it."""
+    long = "x" * 300
+    if how == "long file":
+        return tmp_path / f"{long}.csv", "longer than the file system allows"
+    if how == "long folder":
+        return tmp_path / long / "a.csv", "longer than the file system allows"
+    if how == "long folder of throws":
+        return tmp_path / long, "longer than the file system allows"
+    if how == "loop":
+        (tmp_path / "loop.csv").symlink_to("loop.csv")
+        return tmp_path / "loop.csv", "its symlinks loop; fix or remove the link"
+    if how == "loop as folder":
+        (tmp_path / "loop").symlink_to("loop")
+        return tmp_path / "loop" / "a.csv", "its symlinks loop"
+    assert how == "file as folder"
+    write_lines(tmp_path / "plain.csv", ["t,x,y,z", *flight_rows()])
+    return tmp_path / "plain.csv" / "a.csv", "a part of the path is a file, not a folder"
+
+
+_UNREACHABLE = (
+    "long file",
+    "long folder",
+    "long folder of throws",
+    "loop",
+    "loop as folder",
+    "file as folder",
+)
+
+
+@pytest.mark.parametrize("how", _UNREACHABLE)
+def test_a_path_the_system_cannot_look_at_is_refused_in_one_line(tmp_path, capsys, how) -> None:
+    """ENAMETOOLONG escaped read_throws as an OSError traceback (Path.is_dir raises it);
+    ELOOP and ENOTDIR were called missing, and read_throw said 'check its permissions'."""
+    path, fix = _unreachable(tmp_path, how)
+    line = _eval_refusal(capsys, tmp_path, path)
+    assert line.startswith(f"catchmap eval: error: {path}: cannot be read (") and fix in line
+    for read in (read_throws, read_throw):
+        with pytest.raises(ThrowFileError) as info:
+            read(path)
+        assert str(info.value).startswith(f"{path}: ") and fix in str(info.value)
+
+
+def test_a_folder_that_cannot_be_listed_is_refused_in_one_line(tmp_path, monkeypatch) -> None:
+    (tmp_path / "a.csv").write_text("t,x,y,z\n", encoding="utf-8")
+
+    def deny(*args: object):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(throw_file.os, "scandir", deny)
+    with pytest.raises(ThrowFileError) as info:
+        read_throws(tmp_path)
+    assert (
+        str(info.value)
+        == f"{tmp_path}: cannot be listed (Permission denied); check its permissions"
+    )
+
+
+def test_an_entry_that_cannot_be_looked_at_is_read_and_refused_not_a_traceback() -> None:
+    """A folder that may be listed but not entered: each entry's stat is refused (EACCES),
+    which Path.is_dir raised; such an entry is read, and refused with the reason."""
+
+    class Locked:
+        name = "a.csv"
+
+        def is_dir(self) -> bool:
+            raise PermissionError(13, "Permission denied")
+
+    assert throw_file._is_folder(Locked()) is False
+
+
+def test_a_file_name_that_is_not_utf8_is_refused_in_one_line(tmp_path, capsys) -> None:
+    """A name with the byte 0xff read as a throw named 'bad\\udcff', which no digest, noise
+    seed or trace file could encode: every such throw was an 'error', or a traceback."""
+    folder = tmp_path / "throws"
+    folder.mkdir()
+    write_lines(folder / "good.csv", ["t,x,y,z", *flight_rows()])
+    bad = _bytes_path(folder, b"bad\xff.csv")
+    write_lines(bad, ["t,x,y,z", *flight_rows()])
+    for throws in (folder, bad):
+        line = _eval_refusal(capsys, tmp_path, throws)
+        assert line == (
+            f"catchmap eval: error: {str(bad)!r}: the name is not valid UTF-8 text; "
+            "rename it in UTF-8"
+        )
+        line.encode("utf-8")  # the line itself can be printed
+    with pytest.raises(ThrowFileError, match=r"the name is not valid UTF-8 text; rename it"):
+        read_throw(bad)
+
+
+def test_a_folder_name_that_is_not_utf8_is_refused_in_one_line(tmp_path, capsys) -> None:
+    """The path is printed and written in results: a folder not in UTF-8 is refused too."""
+    folder = _bytes_path(tmp_path, b"f\xe9")
+    folder.mkdir()
+    write_lines(folder / "good.csv", ["t,x,y,z", *flight_rows()])
+    for throws, what in ((folder, "name"), (folder / "good.csv", "folder 'f\\udce9' in its path")):
+        line = _eval_refusal(capsys, tmp_path, throws)
+        assert line == (
+            f"catchmap eval: error: {str(throws)!r}: the {what} is not valid UTF-8 text; "
+            "rename it in UTF-8"
+        )
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["two\nlines.csv", "cr\r.csv", "tab\t.csv", "sep\u2028.csv", "nel\x85.csv", "\x1b[31m.csv"],
+)
+def test_a_file_name_with_a_control_character_is_refused_in_one_line(tmp_path, capsys, name):
+    """A newline or CR in a file name went into the throw's name, and so into every line
+    that names it (the progress, the summary, the stream, the trace file's name)."""
+    folder = tmp_path / "throws"
+    folder.mkdir()
+    write_lines(folder / "good.csv", ["t,x,y,z", *flight_rows()])
+    bad = write_lines(folder / name, ["t,x,y,z", *flight_rows()])
+    char = name[name.index(next(c for c in name if not c.isprintable()))]
+    for throws in (folder, bad):
+        line = _eval_refusal(capsys, tmp_path, throws)
+        assert line == (
+            f"catchmap eval: error: {str(bad)!r}: the file name holds the control character "
+            f"{char!r} (U+{ord(char):04X}), which would break the lines that name its throw; "
+            "rename the file without it"
+        )
+
+
+def test_a_throw_whose_name_is_not_utf8_is_not_written(tmp_path: Path) -> None:
+    throw = make_throw()
+    bad = Throw(throw.t_s, throw.p_world, name="bad\udcff")
+    with pytest.raises(ThrowFileError, match=r"the throw's name is not valid UTF-8 text"):
+        write_throw(tmp_path / "a.csv", bad)
+    assert list(tmp_path.iterdir()) == []

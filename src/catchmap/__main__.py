@@ -386,9 +386,7 @@ def _checked_counts(args: argparse.Namespace) -> int:
 def _check_file(path: Path | None, flag: str, stdout: bool = False) -> None:
     """Refuse, before any work, an output file the policy of `catchmap.files` refuses
     (``-`` is standard output where ``stdout``)."""
-    from catchmap.files import file_target
-
-    from catchmap.files import standard_output
+    from catchmap.files import file_target, standard_output
 
     if stdout and is_stdout(path) and standard_output() is None:
         raise CatchmapError(f"{flag} -: standard output is closed; give a file")

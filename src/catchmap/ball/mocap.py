@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from catchmap.ball.throw import Throw
-from catchmap.ball.throw_file import MAX_EXTENT_M
+from catchmap.ball.throw_file import MAX_EXTENT_M, _shown, name_problem, os_problem
 from catchmap.errors import ThrowFileError
 from catchmap.files import read_regular
 from catchmap.reading import parse_float
@@ -91,15 +91,21 @@ def read_qualisys_tsv(path: str | Path) -> Recording:
     ones in the same order.
 
     Raises:
-        ThrowFileError: one line naming the file (and the line) and the fix: not a regular
-            file or too large, no FREQUENCY or Frame line, a FREQUENCY that is not a number
-            of [Hz] in [`MIN_RATE_HZ`, `MAX_RATE_HZ`] or disagrees with the Time column,
+        ThrowFileError: one line naming the file (and the line) and the fix: a name that
+            `catchmap.ball.throw_file.name_problem` refuses (not UTF-8 text, a control
+            character), a path that cannot be read (missing, a folder, a name too long, a
+            loop of symlinks), not a regular file or too large, no FREQUENCY or Frame line,
+            a FREQUENCY that is not a number of [Hz] in [`MIN_RATE_HZ`, `MAX_RATE_HZ`] or
+            disagrees with the Time column,
             marker columns that are not triplets or disagree with MARKER_NAMES, more than
             `MAX_FRAMES` frames or `MAX_MARKER_SAMPLES` unlabelled marker positions, no
             frame, a cell that is not a number or out of its range, a damaged row, or time
             not increasing.
     """
     path = Path(path)
+    problem = name_problem(path)  # the file name names the recording's flights
+    if problem:
+        raise ThrowFileError(f"{_shown(path)}: {problem}")
     lines, ends_cleanly = _tsv_lines(path)
     header: dict[str, str] = {}
     start = None
@@ -110,7 +116,9 @@ def read_qualisys_tsv(path: str | Path) -> Recording:
         key, _, value = line.partition("\t")
         header[key] = value
     if start is None or "FREQUENCY" not in header:
-        raise ThrowFileError(f"{path}: not a Qualisys TSV file (no FREQUENCY or Frame line)")
+        raise ThrowFileError(
+            f"{_shown(path)}: not a Qualisys TSV file (no FREQUENCY or Frame line)"
+        )
     rate_hz = _frequency(path, header["FREQUENCY"])
     labelled = _labelled_markers(path, start + 1, _cells(lines[start]), header)
     first = 2 + 3 * labelled
@@ -122,7 +130,7 @@ def read_qualisys_tsv(path: str | Path) -> Recording:
     seen = int(np.count_nonzero(~np.isnan(points[..., 0])))
     if seen > MAX_MARKER_SAMPLES:
         raise ThrowFileError(
-            f"{path}: {seen:,} unlabelled marker positions are more than the "
+            f"{_shown(path)}: {seen:,} unlabelled marker positions are more than the "
             f"{MAX_MARKER_SAMPLES:,} one recording may hold (linking them into tracks would "
             "take minutes); cut the recording into parts or export fewer markers"
         )
@@ -133,13 +141,11 @@ def _tsv_lines(path: Path) -> tuple[list[str], bool]:
     """The file's lines, and whether its last line is whole (ends with a line break)."""
     try:
         text = read_regular(path, MAX_TSV_BYTES, ThrowFileError).decode("utf-8-sig")
-    except OSError as exc:
-        raise ThrowFileError(
-            f"{path}: cannot read motion-capture file ({exc.strerror}); check the path"
-        ) from None
+    except OSError as exc:  # missing, a folder, a name too long, a loop of symlinks...
+        raise ThrowFileError(f"{_shown(path)}: {os_problem(exc)}") from None
     except UnicodeDecodeError as exc:
         raise ThrowFileError(
-            f"{path}: not UTF-8 text (byte {exc.start}); export it again as TSV"
+            f"{_shown(path)}: not UTF-8 text (byte {exc.start}); export it again as TSV"
         ) from None
     return text.splitlines(), text.endswith(("\n", "\r"))
 
@@ -148,7 +154,7 @@ def _frequency(path: Path, value: str) -> float:
     """The frame rate [Hz] of a FREQUENCY line's value, checked."""
     return parse_float(
         value.strip(),
-        f"{path}: FREQUENCY",
+        f"{_shown(path)}: FREQUENCY",
         MIN_RATE_HZ,
         MAX_RATE_HZ,
         ThrowFileError,
@@ -159,7 +165,7 @@ def _frequency(path: Path, value: str) -> float:
 def _labelled_markers(path: Path, number: int, columns: list[str], header: dict) -> int:
     """How many labelled markers lead the Frame line's triplets, checked against the
     triplets' names and MARKER_NAMES."""
-    where = f"{path} line {number}"
+    where = f"{_shown(path)} line {number}"
     again = "export the recording again"
     if [c.strip() for c in columns[:2]] != ["Frame", "Time"] or (len(columns) - 2) % 3:
         raise ThrowFileError(
@@ -187,9 +193,9 @@ def _labelled_markers(path: Path, number: int, columns: list[str], header: dict)
         listed = [c.strip() for c in header["MARKER_NAMES"].split("\t") if c.strip()]
         if listed != names[:labelled]:
             raise ThrowFileError(
-                f"{path}: MARKER_NAMES lists {_listed(listed)} but the Frame line's labelled "
-                f"markers are {_listed(names[:labelled])}; the header and the columns must "
-                f"agree, {again}"
+                f"{_shown(path)}: MARKER_NAMES lists {_listed(listed)} but the Frame line's "
+                f"labelled markers are {_listed(names[:labelled])}; the header and the columns "
+                f"must agree, {again}"
             )
     return labelled
 
@@ -206,11 +212,13 @@ def _frames(path: Path, lines: list[str], start: int, first: int, ends_cleanly: 
     width = len(_cells(lines[start]))
     body = [(n, line) for n, line in enumerate(lines[start + 1 :], start + 2) if line.strip()]
     if not body:
-        raise ThrowFileError(f"{path}: has a Frame line but no frames; export it with its data")
+        raise ThrowFileError(
+            f"{_shown(path)}: has a Frame line but no frames; export it with its data"
+        )
     if len(body) > MAX_FRAMES:
         raise ThrowFileError(
-            f"{path}: {len(body):,} frames are more than the {MAX_FRAMES:,} one recording may "
-            "hold; cut the recording into parts"
+            f"{_shown(path)}: {len(body):,} frames are more than the {MAX_FRAMES:,} one "
+            "recording may hold; cut the recording into parts"
         )
     rows, numbers, notes = [], [], []
     for number, line in body:
@@ -218,21 +226,21 @@ def _frames(path: Path, lines: list[str], start: int, first: int, ends_cleanly: 
         whole = len(cells) >= first and (len(cells) - first) % 3 == 0
         if len(cells) > width:
             raise ThrowFileError(
-                f"{path} line {number}: {len(cells)} cells but the Frame line names {width} "
-                "columns; the row is damaged, export the recording again"
+                f"{_shown(path)} line {number}: {len(cells)} cells but the Frame line names "
+                f"{width} columns; the row is damaged, export the recording again"
             )
         if number == body[-1][0] and not (whole and ends_cleanly):
-            notes.append(f"{path} line {number}: the last frame is cut mid-row; dropped")
+            notes.append(f"{_shown(path)} line {number}: the last frame is cut mid-row; dropped")
             continue
         if not whole:
             raise ThrowFileError(
-                f"{path} line {number}: {len(cells)} cells, not frame, time and whole "
+                f"{_shown(path)} line {number}: {len(cells)} cells, not frame, time and whole "
                 "x, y, z triplets; the row is damaged, export the recording again"
             )
         rows.append(_values(path, number, cells) + [math.nan] * (width - len(cells)))
         numbers.append(number)
     if not rows:
-        raise ThrowFileError(f"{path}: holds no complete frame; export it with its data")
+        raise ThrowFileError(f"{_shown(path)}: holds no complete frame; export it with its data")
     data = np.array(rows)
     far = np.abs(data[:, 2:]) > MAX_EXTENT_MM  # NaN (no marker) is not far
     if far.any():
@@ -289,7 +297,7 @@ def _readable(j: int, cell: str) -> bool:
 def _cell(path: Path, number: int, j: int, cell: str) -> None:
     """Refuse cell ``j`` (0-based) of line ``number``: one line naming it, from
     `catchmap.reading.parse_float` for a cell that is written."""
-    where = f"{path} line {number} column {j + 1}"
+    where = f"{_shown(path)} line {number} column {j + 1}"
     low, high, fix = _COLUMNS[min(j, 2)]
     if not cell.strip():
         raise ThrowFileError(f"{where}: empty is not a finite number; {fix}")
@@ -303,15 +311,17 @@ def _check_times(path: Path, t_s: np.ndarray, numbers: list[int], rate_hz: float
     if len(back):
         k = int(back[0]) + 1
         raise ThrowFileError(
-            f"{path} line {numbers[k]}: time {t_s[k]:g} s is not after the previous frame's "
-            f"{t_s[k - 1]:g} s; frames must be in time order (export the recording again)"
+            f"{_shown(path)} line {numbers[k]}: time {t_s[k]:g} s is not after the previous "
+            f"frame's {t_s[k - 1]:g} s; frames must be in time order (export the recording "
+            "again)"
         )
     if len(t_s) > 1:
         step_s = float(np.median(np.diff(t_s)))
         if abs(step_s * rate_hz - 1.0) > 0.05:
             raise ThrowFileError(
-                f"{path}: FREQUENCY is {rate_hz:g} Hz but the frames are {step_s:.4g} s apart "
-                f"({1.0 / step_s:.4g} Hz); correct FREQUENCY or the Time column [s]"
+                f"{_shown(path)}: FREQUENCY is {rate_hz:g} Hz but the frames are "
+                f"{step_s:.4g} s apart ({1.0 / step_s:.4g} Hz); correct FREQUENCY or the Time "
+                "column [s]"
             )
 
 

@@ -26,9 +26,11 @@ named as such. Every number is read by `catchmap.reading.parse_float`.
 
 from __future__ import annotations
 
+import errno
 import math
 import os
 import re
+import stat
 import unicodedata
 from pathlib import Path
 
@@ -73,10 +75,12 @@ def read_throw(path: str | os.PathLike[str]) -> Throw:
         ``# aim:`` comment or None.
 
     Raises:
-        ThrowFileError: the file cannot be read, is not UTF-8, or is malformed; the one-line
-            message names the file, the line and the fix.
+        ThrowFileError: the file cannot be read, is not UTF-8, its name is not UTF-8 text or
+            holds a control character (see `name_problem`), or it is malformed; the
+            one-line message names the file, the line and the fix.
     """
     path = Path(path)
+    _check_name(path)
     lines = _read_lines(path)
     header, p_aim = _preamble(path, lines)
     t_s, p_world = _samples(path, lines, header)
@@ -202,36 +206,135 @@ def read_throws(path: str | os.PathLike[str]) -> list[Throw]:
         The throws, one per file.
 
     Raises:
-        ThrowFileError: the path does not exist, the directory holds no CSV file or two
-            files of one throw name, or a file is refused by `read_throw`.
+        ThrowFileError: the path does not exist or cannot be looked at (a name too long,
+            a loop of symlinks, a file as a folder), it is not UTF-8 text, the directory
+            cannot be listed or holds no CSV file, a file name that `name_problem` refuses,
+            or two files of one throw name, or a file is refused by `read_throw`.
     """
     path = Path(path)
-    if path.is_dir():
-        try:
-            entries = list(path.iterdir())
-        except OSError as e:
-            raise _error(
-                path, None, f"cannot be listed ({e.strerror}); check its permissions"
-            ) from e
-        files = sorted(
-            (
-                p
-                for p in entries
-                if p.suffix.lower() == ".csv" and not p.name.startswith(".") and not p.is_dir()
-            ),
-            key=lambda p: p.name,
+    _check_name(path, folder=True)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise _error(
+            path, None, "does not exist; pass a throw file (.csv) or a directory"
+        ) from None
+    except OSError as e:  # a name too long, a loop of symlinks, a file as a folder
+        raise _error(path, None, os_problem(e)) from None
+    if not stat.S_ISDIR(st.st_mode):
+        return [read_throw(path)]
+    try:
+        with os.scandir(path) as listing:
+            entries = [
+                Path(path, entry.name)
+                for entry in listing
+                if _suffix(entry.name) == ".csv"
+                and not entry.name.startswith(".")
+                and not _is_folder(entry)
+            ]
+    except OSError as e:
+        raise _error(path, None, os_problem(e, "listed")) from None
+    files = sorted(entries, key=lambda p: p.name)
+    if not files:
+        raise _error(
+            path,
+            None,
+            "is a directory with no .csv file; put throw files there or pass one file",
         )
-        if not files:
-            raise _error(
-                path,
-                None,
-                "is a directory with no .csv file; put throw files there or pass one file",
-            )
-        _check_names(path, files)
-        return [read_throw(p) for p in files]
-    if not path.exists():
-        raise _error(path, None, "does not exist; pass a throw file (.csv) or a directory")
-    return [read_throw(path)]
+    for p in files:  # every name, before any file is read
+        _check_name(p)
+    _check_names(path, files)
+    return [read_throw(p) for p in files]
+
+
+def _suffix(name: str) -> str:
+    """A file name's extension in lower case (``B.CSV``: ``.csv``), as `Path.suffix`."""
+    return Path(name).suffix.lower()
+
+
+def _is_folder(entry: os.DirEntry) -> bool:
+    """Whether a listed entry is a folder (a symlink to one too); one that cannot be
+    looked at (a folder that may be listed but not entered) is not, and is refused when
+    read, with the reason."""
+    try:
+        return entry.is_dir()
+    except OSError:
+        return False
+
+
+_LINE_BREAKS = ("Cc", "Zl", "Zp")
+"""Unicode categories that break a line or are not text: controls (newline, CR, tab, NEL),
+the line and paragraph separators (U+2028, U+2029)."""
+
+
+def name_problem(path: str | os.PathLike[str], folder: bool = False) -> str | None:
+    """Why ``path`` cannot name a throw file or a recording, or None: ``"<what>; <fix>"``.
+
+    The file name names the throw (or a recording's flights), and that name is encoded as
+    UTF-8 into digests, noise seeds, trace and throw files and pages: it must be UTF-8 text
+    (a name the file system holds as other bytes is decoded by Python with surrogate
+    escapes, which cannot be encoded back) and hold no control character or line break
+    (category Cc, Zl or Zp: newline, CR, tab, NEL, U+2028), which would break the one-line
+    outputs that name it. The folders above it must be UTF-8 text too, since the path is
+    printed and written in results. ``folder``: the path is a folder of throw files, whose
+    own name names no throw, so only its UTF-8 is checked.
+    """
+    path = Path(path)
+    if not _is_utf8(os.fspath(path)):
+        part = next((p for p in reversed(path.parts) if not _is_utf8(p)), path.name)
+        what = "name" if part == path.name else f"folder {part!r} in its path"
+        return f"the {what} is not valid UTF-8 text; rename it in UTF-8"
+    if folder:
+        return None
+    bad = next((c for c in path.name if unicodedata.category(c) in _LINE_BREAKS), None)
+    if bad is not None:
+        return (
+            f"the file name holds the control character {bad!r} (U+{ord(bad):04X}), which "
+            "would break the lines that name its throw; rename the file without it"
+        )
+    return None
+
+
+def _is_utf8(text: str) -> bool:
+    """Whether ``text`` encodes as UTF-8 (holds no lone surrogate)."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
+def _check_name(path: Path, folder: bool = False) -> None:
+    """Refuse a path that `name_problem` refuses."""
+    problem = name_problem(path, folder)
+    if problem:
+        raise _error(path, None, problem)
+
+
+def os_problem(exc: OSError, action: str = "read") -> str:
+    """What an ``OSError`` from opening, listing or looking at a path means, with the fix:
+    ``"<what>; <fix>"`` (``action``: ``read`` or ``listed``)."""
+    why = exc.strerror or str(exc)
+    code = exc.errno
+    if code == errno.ENOENT:
+        return "does not exist; check the path"
+    if code == errno.EISDIR:
+        return "is a directory; pass a file"
+    if code == errno.ENAMETOOLONG:
+        return (
+            f"cannot be {action} ({why}): a name in the path is longer than the file "
+            "system allows (255 bytes); shorten the path"
+        )
+    if code == errno.ELOOP:
+        return f"cannot be {action} ({why}): its symlinks loop; fix or remove the link"
+    if code == errno.ENOTDIR:
+        return (
+            f"cannot be {action} ({why}): a part of the path is a file, not a folder; "
+            "check the path"
+        )
+    if code in (errno.EACCES, errno.EPERM):
+        return f"cannot be {action} ({why}); check its permissions"
+    return f"cannot be {action} ({why}); check the path"
 
 
 def _check_names(folder: Path, files: list[Path]) -> None:
@@ -324,6 +427,11 @@ def _format(path: Path, throw: Throw, comment: str | None) -> str:
     unfit = _bounds_problem(t_s, p_world[~missing])
     if unfit:
         raise _error(path, None, f"cannot be written: {unfit}")
+    for what, text in (("name", throw.name), ("comment", comment)):
+        if text and not _is_utf8(text):
+            raise _error(
+                path, None, f"cannot be written: the throw's {what} is not valid UTF-8 text"
+            )
 
     out: list[str] = []
     if throw.name:
@@ -350,7 +458,7 @@ def _read_lines(path: Path) -> list[str]:
             path, None, "is a directory; pass a .csv file, or read the directory with read_throws"
         ) from e
     except OSError as e:
-        raise _error(path, None, f"cannot be read ({e.strerror}); check its permissions") from e
+        raise _error(path, None, os_problem(e)) from e
     try:
         # utf-8-sig because spreadsheet programs start their CSV exports with a BOM.
         text = raw.decode("utf-8-sig")
