@@ -4,7 +4,11 @@ a hostile text: ``</script>``, ``<!--<script>``, an ``onerror`` image, quotes), 
 cut or spliced, and documents made up of its keys. Whatever the input, ``report`` either
 refuses it in one line with a non-zero exit and writes nothing, or writes a page in which
 no value of the file can end or confuse a script element or make a tag; it never prints a
-traceback, and nothing but ``--out`` changes.
+traceback, and nothing but ``--out`` changes. Every page written is opened from disk in
+Debian's Chromium (driven by Playwright, as in tests/test_report.py): no dialog opens, no
+injected script sets ``window.__pwned``, the page's own script runs to its end without an
+error and fills the throw table with one row per throw of its data. Without Chromium the
+pages are checked as text only.
 
 The example counts come from the profile (tests/conftest.py): ``--hypothesis-profile=long``
 for a long search.
@@ -14,6 +18,7 @@ import json
 import re
 import shutil
 import uuid
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, event, given, settings
@@ -27,6 +32,10 @@ HOSTILE = (
     "<!--<script>",
     "</script><script>window.__pwned=1</script>",
     "<img src=x onerror=alert(1)>",
+    "<script>window.__pwned=1</script>",
+    '<img src=x onerror="window.__pwned=1">',
+    "<svg onload=window.__pwned=1>",
+    "\"'><script>alert(1)</script>",
     '"><img src=x onerror=alert(1)>',
     "'",
     '"',
@@ -47,6 +56,8 @@ HOSTILE = (
 # What a page must never hold raw: the starts of injected markup.
 INJECTED = ("<!--", "<script>window", "<img")
 DATA_BLOCK = re.compile(r'<script id="report-data" type="application/json">(.*?)</script>', re.S)
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 
 # capsys, function-scoped, serves every example: run_in_process reads and clears it
 _FUZZ = settings(suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
@@ -83,6 +94,68 @@ def work(tmp_path_factory):
     return folder
 
 
+@pytest.fixture(scope="module")
+def browser():
+    """Debian's Chromium, launched once for the module (as tests/test_report.py launches
+    it), as one browser context in which each page is opened in a fresh tab; None where
+    Chromium is not installed, and the pages are then checked as text only."""
+    if not Path(CHROMIUM).exists():
+        yield None
+        return
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        launched = p.chromium.launch(
+            executable_path=CHROMIUM,
+            args=["--no-sandbox", "--disable-gpu", "--disable-background-networking"],
+        )
+        context = launched.new_context()
+        yield context
+        context.close()
+        launched.close()
+
+
+def _opened(browser, page_file: Path, data: dict) -> None:
+    """``page_file`` opened from disk in a fresh tab: no dialog, no injected script
+    (``window.__pwned`` unset), no error from the page's script, which ran to its end and
+    put one row in the throw table for each throw of the page's data."""
+    page = browser.new_page()
+    try:
+        dialogs, errors, remote = [], [], []
+
+        def dialog(d):
+            dialogs.append(f"{d.type}: {d.message}")
+            d.dismiss()
+
+        def route(r):
+            if r.request.url.startswith("file://"):
+                r.continue_()
+            else:
+                remote.append(r.request.url)
+                r.abort()
+
+        page.on("dialog", dialog)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.route("**/*", route)
+        page.goto(page_file.as_uri())  # waits for load: the page's script is inline
+        seen = page.evaluate(
+            """() => ({
+                pwned: typeof window.__pwned,
+                ready: document.body ? document.body.dataset.ready || null : null,
+                rows: (document.getElementById("throws") || {dataset: {}}).dataset.rows || null,
+                trs: document.querySelectorAll("#throws tbody tr").length,
+                scripts: document.scripts.length,
+            })"""
+        )
+        assert dialogs == [] and errors == [] and remote == [], (dialogs, errors, remote)
+        assert seen["pwned"] == "undefined", seen
+        assert seen["scripts"] == 2, seen  # nothing the file held became a script element
+        n = len(data["throws"])
+        assert seen == {**seen, "ready": "1", "rows": str(n), "trs": n}, (seen, n)
+    finally:
+        page.close()
+
+
 def _paths(value, prefix=()):
     """Every field of a JSON document, as the keys and indexes leading to it."""
     found = [prefix] if prefix else []
@@ -95,9 +168,10 @@ def _paths(value, prefix=()):
     return found
 
 
-def _report(work, text: str, capsys) -> None:
+def _report(work, text: str, capsys, browser) -> None:
     """``report`` of ``text`` as a results file: a page, or a refusal in one line; no
-    traceback, nothing changed but --out, and no injectable text on a page."""
+    traceback, nothing changed but --out, no injectable text on a page, and in Chromium
+    (where installed) a page that runs its own script and no injected one."""
     results = work / "results.json"
     results.write_text(text, encoding="utf-8", errors="surrogatepass")
     out = work / f"page-{uuid.uuid4().hex}"
@@ -112,6 +186,8 @@ def _report(work, text: str, capsys) -> None:
             assert len(block) == 1 and not re.search("[<>&]", block[0])
             assert not [raw for raw in INJECTED if raw in html]
             assert html.count("<script") == 2  # the data block and the page's own
+            if browser is not None:
+                _opened(browser, out / "index.html", json.loads(block[0]))
         else:
             one_line_refusal(err, "report")
             assert status == 1 and not out.exists()
@@ -142,14 +218,14 @@ def _mutated(doc, data) -> dict:
 
 @_FUZZ
 @given(kind=st.sampled_from(["eval", "compare"]), data=st.data())
-def test_a_results_file_with_any_field_changed_is_reported_or_refused(work, capsys, kind, data):
+def test_a_results_file_with_any_field_changed_is_reported_or_refused(work, capsys, browser, kind, data):
     doc = json.loads((work / f"{kind}.json").read_text())
-    _report(work, json.dumps(_mutated(doc, data)), capsys)
+    _report(work, json.dumps(_mutated(doc, data)), capsys, browser)
 
 
 @_FUZZ
 @given(kind=st.sampled_from(["eval", "compare"]), data=st.data())
-def test_hostile_text_in_the_names_and_reasons_never_reaches_the_page_raw(work, capsys, kind, data):
+def test_hostile_text_in_the_names_and_reasons_never_reaches_the_page_raw(work, capsys, browser, kind, data):
     """Names, reasons, kinds and the controller are texts a page shows: markup or any
     other text there gives a page with nothing injectable in it."""
     doc = json.loads((work / f"{kind}.json").read_text())
@@ -167,12 +243,12 @@ def test_hostile_text_in_the_names_and_reasons_never_reaches_the_page_raw(work, 
         doc["controllers"] = {name if k == "direct" else k: v for k, v in summaries}
         for throw in doc["throws"]:
             throw[name] = throw.pop("direct")
-    _report(work, json.dumps(doc), capsys)
+    _report(work, json.dumps(doc), capsys, browser)
 
 
 @_FUZZ
 @given(kind=st.sampled_from(["eval", "compare"]), data=st.data())
-def test_a_results_file_cut_or_spliced_is_refused_in_one_line(work, capsys, kind, data):
+def test_a_results_file_cut_or_spliced_is_refused_in_one_line(work, capsys, browser, kind, data):
     text = (work / f"{kind}.json").read_text()
     at = data.draw(st.integers(0, len(text)), label="at")
     edit = data.draw(st.sampled_from(["cut", "insert", "replace"]), label="edit")
@@ -185,7 +261,7 @@ def test_a_results_file_cut_or_spliced_is_refused_in_one_line(work, capsys, kind
         text = text[:at] + piece + text[at:]
     else:
         text = text[:at] + piece + text[at + len(piece) :]
-    _report(work, text, capsys)
+    _report(work, text, capsys, browser)
 
 
 KEYS = ("throws", "controllers", "points", "axis", "success_rate", "catchable", "seed",
@@ -206,5 +282,5 @@ KEYS = ("throws", "controllers", "points", "axis", "success_rate", "catchable", 
         }
     )
 )
-def test_a_document_made_up_of_its_keys_is_refused_in_one_line(work, capsys, doc):
-    _report(work, json.dumps(doc), capsys)
+def test_a_document_made_up_of_its_keys_is_refused_in_one_line(work, capsys, browser, doc):
+    _report(work, json.dumps(doc), capsys, browser)

@@ -437,7 +437,7 @@ def _throws_digest(throws: list) -> str:
 
     digest = hashlib.sha256()
     for throw in throws:
-        digest.update(throw.name.encode() + b"\0")
+        digest.update(throw.name.encode("utf-8", "surrogateescape") + b"\0")
         for array in (throw.t_s, throw.p_world, throw.p_aim):
             if array is not None:
                 digest.update(np.ascontiguousarray(array, dtype=float).tobytes())

@@ -181,7 +181,7 @@ def simulate(
     controller.reset()
     sim.reset(rig.q_start, throw)
     # Each throw's image noise is its own, whatever worker or order runs it.
-    rig.sensor.reset(seed=zlib.crc32(throw.name.encode()))
+    rig.sensor.reset(seed=zlib.crc32(throw.name.encode("utf-8", "surrogateescape")))
     monitor = Monitor(sim, rig.robot, estimate_errors=rig.vision != "ideal")
     sensor, data, t_end = rig.sensor, sim.data, throw.t_s[-1] + 1.5
     t = float(data.time)
