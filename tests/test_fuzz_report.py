@@ -218,14 +218,18 @@ def _mutated(doc, data) -> dict:
 
 @_FUZZ
 @given(kind=st.sampled_from(["eval", "compare"]), data=st.data())
-def test_a_results_file_with_any_field_changed_is_reported_or_refused(work, capsys, browser, kind, data):
+def test_a_results_file_with_any_field_changed_is_reported_or_refused(
+    work, capsys, browser, kind, data
+):
     doc = json.loads((work / f"{kind}.json").read_text())
     _report(work, json.dumps(_mutated(doc, data)), capsys, browser)
 
 
 @_FUZZ
 @given(kind=st.sampled_from(["eval", "compare"]), data=st.data())
-def test_hostile_text_in_the_names_and_reasons_never_reaches_the_page_raw(work, capsys, browser, kind, data):
+def test_hostile_text_in_the_names_and_reasons_never_reaches_the_page_raw(
+    work, capsys, browser, kind, data
+):
     """Names, reasons, kinds and the controller are texts a page shows: markup or any
     other text there gives a page with nothing injectable in it."""
     doc = json.loads((work / f"{kind}.json").read_text())
