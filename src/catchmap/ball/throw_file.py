@@ -427,11 +427,7 @@ def _format(path: Path, throw: Throw, comment: str | None) -> str:
     unfit = _bounds_problem(t_s, p_world[~missing])
     if unfit:
         raise _error(path, None, f"cannot be written: {unfit}")
-    for what, text in (("name", throw.name), ("comment", comment)):
-        if text and not _is_utf8(text):
-            raise _error(
-                path, None, f"cannot be written: the throw's {what} is not valid UTF-8 text"
-            )
+    _check_texts(path, throw.name, comment)
 
     out: list[str] = []
     if throw.name:
@@ -445,6 +441,15 @@ def _format(path: Path, throw: Throw, comment: str | None) -> str:
     for t, p, gone in zip(t_s.tolist(), p_world.tolist(), missing.tolist(), strict=True):
         out.append(f"{t!r},,," if gone else f"{t!r},{p[0]!r},{p[1]!r},{p[2]!r}")
     return "\n".join(out) + "\n"
+
+
+def _check_texts(path: Path, name: str, comment: str | None) -> None:
+    """Refuse to write a throw whose name or comment is not valid UTF-8 text."""
+    for what, text in (("name", name), ("comment", comment)):
+        if text and not _is_utf8(text):
+            raise _error(
+                path, None, f"cannot be written: the throw's {what} is not valid UTF-8 text"
+            )
 
 
 def _read_lines(path: Path) -> list[str]:
