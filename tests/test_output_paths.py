@@ -73,7 +73,7 @@ def test_the_cli_writes_through_symlinks_d1(tmp_path, capsys, monkeypatch):
     assert status == 1 and "--json /dev/stdout" in one_line_refusal(err, "eval")
     assert Path("/dev/stdout").is_symlink()
     result = run_command(["eval", "--n", "1", "--json", "/dev/stdout"])
-    assert "leads into /dev or /proc" in one_line_refusal(result.stderr, "eval")
+    assert "leads into /proc" in one_line_refusal(result.stderr, "eval")
     assert result.returncode == 1
 
 
@@ -408,7 +408,7 @@ def test_dev_stdout_redirected_to_a_file_is_refused_not_replaced(tmp_path):
             timeout=60,
         )
     assert result.returncode == 1
-    assert "leads into /dev or /proc" in one_line_refusal(result.stderr, "eval")
+    assert "leads into /proc" in one_line_refusal(result.stderr, "eval")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt"]
 
 
@@ -441,3 +441,24 @@ def test_json_dash_to_a_closed_standard_output_is_refused_before_any_work(tmp_pa
     )
     assert result.returncode == 1
     assert "standard output is closed" in one_line_refusal(result.stderr, "scene")
+
+
+def test_a_study_report_inside_its_out_is_refused_and_dev_shm_is_a_place(tmp_path, capsys):
+    argv = ["compare", "--families", "paper,lob", "--n", "1", "--out", str(tmp_path / "F")]
+    status, _, err = run_in_process([*argv, "--report", str(tmp_path / "F" / "paper")], capsys)
+    assert status == 1 and "holds a folder per point" in one_line_refusal(err, "compare")
+    assert list(tmp_path.iterdir()) == []
+    if Path("/dev/shm").is_dir() and os.access("/dev/shm", os.W_OK):
+        from catchmap.files import file_target
+
+        target = Path("/dev/shm") / f"catchmap-test-{os.getpid()}.json"
+        assert file_target(target) == target  # a folder in /dev is a folder like another
+
+
+def test_a_marker_listing_many_entries_is_still_read(tmp_path):
+    out = tmp_path / "big"
+    with replaced_folder(out, "throws") as new:
+        for k in range(60_000):  # a marker of over 1 MiB
+            (new / f"seed0-{k:06d}.csv").touch()
+    assert (out / MARKER).stat().st_size > 2**20
+    assert check_folder(out, "throws") == out.resolve()

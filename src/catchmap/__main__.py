@@ -659,6 +659,12 @@ def _compare(args: argparse.Namespace) -> None:
     _check_folder(args.report, "--report", "report")
     outputs = {"--json": (args.json, False), "--out": (args.out, False)}
     _check_apart({**outputs, "--report": (args.report, True)})
+    if len(points) > 1 and args.out is not None and args.report is not None:
+        if args.out.resolve() in args.report.resolve().parents:  # a point's folder, perhaps
+            raise CatchmapError(
+                f"--report {args.report} is inside --out {args.out}, which holds a folder "
+                "per point of the study; give them apart"
+            )
     if args.resume and args.out is None:
         raise CatchmapError("--resume continues the streams in --out; give --out")
     _check_mapping(args)

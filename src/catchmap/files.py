@@ -85,11 +85,12 @@ def _writable(path: Path, folder: bool = False) -> bool:
 
 
 def _through_special(path: Path) -> bool:
-    """Whether ``path`` or a symlink it leads through is in /dev or /proc (``/dev/stdout``
-    is a link to ``/proc/self/fd/1``, which leads to whatever standard output is)."""
+    """Whether ``path`` or a symlink it leads through is in /proc (``/dev/stdout`` is a
+    link to ``/proc/self/fd/1``, which leads to whatever standard output is: a terminal, a
+    pipe, or a file that replacing would unlink from the shell's redirection)."""
     current = os.path.abspath(path)
     for _ in range(40):
-        if current.startswith(("/dev/", "/proc/")):
+        if current.startswith("/proc/"):
             return True
         if not os.path.islink(current):
             return False
@@ -110,7 +111,7 @@ def file_target(path: str | os.PathLike[str], flag: str = "output") -> Path:
         raise _error(f"{flag} {os.fspath(path)!r} is not a file path; give a file")
     if _through_special(given):
         raise _error(
-            f"{flag} {given} leads into /dev or /proc (a stream, not a file); give a file, "
+            f"{flag} {given} leads into /proc (a process's stream, not a file); give a file, "
             "or - where the flag allows, for standard output"
         )
     try:
@@ -206,7 +207,7 @@ def _marker(path: Path) -> dict | None:
 
     marker = path / MARKER
     try:
-        if marker.is_symlink() or not marker.is_file() or marker.stat().st_size > 2**20:
+        if marker.is_symlink() or not marker.is_file() or marker.stat().st_size > 2**27:
             return None
         doc = json.loads(marker.read_text("utf-8"))
     except (OSError, UnicodeDecodeError, ValueError, RecursionError):
