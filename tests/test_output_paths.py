@@ -462,3 +462,27 @@ def test_a_marker_listing_many_entries_is_still_read(tmp_path):
             (new / f"seed0-{k:06d}.csv").touch()
     assert (out / MARKER).stat().st_size > 2**20
     assert check_folder(out, "throws") == out.resolve()
+
+
+def test_an_interruption_an_extension_swallowed_still_commits_nothing_c12(
+    tmp_path, capsys, monkeypatch
+):
+    """CasADi's SWIG wrappers swallow a KeyboardInterrupt raised while they read a Python
+    property (seen: SIGTERM at 0.5 s into a demo ended it with status 0); the latch keeps
+    the command from committing anything after the signal."""
+    import catchmap.evaluation.episode as episode
+    from catchmap.files import interrupt
+
+    run_throw = episode.run_throw
+
+    def swallowed(*args, **kwargs):
+        interrupt(True)  # what the handler latches before its exception is lost
+        return run_throw(*args, **kwargs)
+
+    monkeypatch.setattr(episode, "run_throw", swallowed)
+    status, _, err = run_in_process(
+        ["demo", "--vision", "ideal", "--out", str(tmp_path / "d")], capsys
+    )
+    assert status == 130 and "interrupted" in one_line_refusal(err, "demo")
+    assert list(tmp_path.iterdir()) == []
+    write_atomic(tmp_path / "after.txt", "a library call after the command is not refused")

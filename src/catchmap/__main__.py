@@ -1029,22 +1029,34 @@ def _stdout_outputs(args: argparse.Namespace) -> bool:
 @contextmanager
 def _interruptible():
     """SIGTERM as Ctrl-C for the command's life: both raise KeyboardInterrupt, which the
-    command turns into what it kept (a campaign its stream) and `main` into one line."""
+    command turns into what it kept (a campaign its stream) and `main` into one line.
+
+    An extension may swallow the exception (CasADi's SWIG wrappers do, when it is raised
+    in a property they read), so the signal is also latched (`catchmap.files.interrupt`):
+    no output is committed after it, and `main` reports the interruption at the end."""
     import signal
     import threading
+
+    from catchmap.files import interrupt
 
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def terminate(signum, frame):
+        interrupt(True)
         raise KeyboardInterrupt
 
-    before = signal.signal(signal.SIGTERM, terminate)
+    signals = (signal.SIGINT, signal.SIGTERM)
+    interrupt(False)
+    before = [signal.signal(signum, terminate) for signum in signals]
     try:
         yield
+        interrupt(None)  # raises if a signal came and was swallowed on its way
     finally:
-        signal.signal(signal.SIGTERM, before)
+        for signum, handler in zip(signals, before, strict=True):
+            signal.signal(signum, handler)
+        interrupt(False)  # the latch is the command's: library calls after it are free
 
 
 def main(argv: list[str] | None = None) -> int:

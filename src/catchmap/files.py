@@ -27,6 +27,17 @@ MARKER = ".catchmap"  # in every folder catchmap fills: {"written_by": "catchmap
 
 
 _kept_stdout: list = []  # where `-` writes while `standard_output_kept` is in force
+_interrupted: list[bool] = [False]  # a Ctrl-C or SIGTERM came (see `interrupt`)
+
+
+def interrupt(came: bool | None) -> None:
+    """Latch (True) or clear (False) that the command was interrupted; None: raise
+    KeyboardInterrupt if it was. Output is committed only where no interruption came,
+    even one that an extension swallowed on its way (`write_atomic`, `replaced_folder`)."""
+    if came is not None:
+        _interrupted[0] = came
+    elif _interrupted[0]:
+        raise KeyboardInterrupt
 
 
 @contextmanager
@@ -171,6 +182,7 @@ def write_atomic(path: str | os.PathLike[str], content: str | bytes) -> None:
             os.fsync(fd)
         finally:
             os.close(fd)
+        interrupt(None)
         os.replace(tmp, target)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -376,6 +388,7 @@ def replaced_folder(
         raise _error(f"cannot create output folder {path}: {exc.strerror}") from None
     try:
         yield new
+        interrupt(None)
         _write_marker(new, kind, _entries(new)[0])
         if path.exists():
             check_folder(given, kind, flag)  # nothing of the user's appeared meanwhile
