@@ -64,6 +64,22 @@ def run_in_process(argv: list[str], capsys) -> tuple[int, str, str]:
     return status, out, err
 
 
+def kept_on_disk(page) -> list[str]:
+    """Route a Playwright page's requests so that only ``file://`` ones go through; the
+    list it returns fills with the URLs of those that tried to leave the disk."""
+    remote: list[str] = []
+
+    def route(r):
+        if r.request.url.startswith("file://"):
+            r.continue_()
+        else:
+            remote.append(r.request.url)
+            r.abort()
+
+    page.route("**/*", route)
+    return remote
+
+
 def run_command(argv: list[str], timeout_s: float = 60.0, **kwargs) -> subprocess.CompletedProcess:
     """``python -m catchmap argv`` in a child process, killed (and failed) after
     ``timeout_s``: for inputs that could hang or that need signals."""

@@ -25,7 +25,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from catchmap.__main__ import main
-from hostile import changed, one_line_refusal, run_in_process, snapshot
+from hostile import changed, kept_on_disk, one_line_refusal, run_in_process, snapshot
 
 HOSTILE = (
     "</script>",
@@ -121,22 +121,15 @@ def _opened(browser, page_file: Path, data: dict) -> None:
     put one row in the throw table for each throw of the page's data."""
     page = browser.new_page()
     try:
-        dialogs, errors, remote = [], [], []
+        dialogs, errors = [], []
 
         def dialog(d):
             dialogs.append(f"{d.type}: {d.message}")
             d.dismiss()
 
-        def route(r):
-            if r.request.url.startswith("file://"):
-                r.continue_()
-            else:
-                remote.append(r.request.url)
-                r.abort()
-
         page.on("dialog", dialog)
         page.on("pageerror", lambda e: errors.append(str(e)))
-        page.route("**/*", route)
+        remote = kept_on_disk(page)
         page.goto(page_file.as_uri())  # waits for load: the page's script is inline
         seen = page.evaluate(
             """() => ({

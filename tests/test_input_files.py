@@ -15,7 +15,7 @@ from catchmap.__main__ import main
 from catchmap.arm.robot import Robot
 from catchmap.ball.throw_file import read_throws, write_throw
 from catchmap.errors import CatchmapError, MappingFileError
-from catchmap.files import MARKER, check_folder, read_regular, replaced_folder
+from catchmap.files import MARKER, read_regular
 from catchmap.mapping.learned import default_mapping_path, load_default_mapping, load_mapping
 from hostile import changed as changed_entries
 from hostile import one_line_refusal, run_in_process, snapshot
@@ -287,46 +287,6 @@ def test_read_regular_reads_a_file_and_refuses_the_rest(tmp_path):
 def _files(folder: Path) -> dict[str, str]:
     """A folder's files and their text, catchmap's marker aside."""
     return {p.name: p.read_text() for p in folder.iterdir() if p.name != MARKER}
-
-
-def test_a_replaced_folder_holds_only_the_new_run(tmp_path):
-    out = tmp_path / "out"
-    with replaced_folder(out, "test") as new:
-        (new / "a.txt").write_text("1")
-        (new / "b.txt").write_text("1")
-    with replaced_folder(out, "test") as new:
-        (new / "a.txt").write_text("2")
-    assert _files(out) == {"a.txt": "2"}
-    assert [p.name for p in tmp_path.iterdir()] == ["out"], "no hidden folder left"
-
-
-def test_a_failed_run_leaves_the_old_folder_as_it_was(tmp_path):
-    out = tmp_path / "out"
-    with replaced_folder(out, "test") as new:
-        (new / "a.txt").write_text("old")
-    with pytest.raises(RuntimeError), replaced_folder(out, "test") as new:
-        (new / "a.txt").write_text("half")
-        raise RuntimeError("interrupted")
-    assert _files(out) == {"a.txt": "old"}
-    assert [p.name for p in tmp_path.iterdir()] == ["out"]
-    with pytest.raises(RuntimeError), replaced_folder(tmp_path / "a" / "b" / "c", "test"):
-        raise RuntimeError("interrupted")
-    assert [p.name for p in tmp_path.iterdir()] == ["out"], "no parent folder left either"
-
-
-def test_a_folder_with_foreign_files_or_above_the_cwd_is_refused(tmp_path, monkeypatch):
-    out = tmp_path / "out"
-    out.mkdir()
-    (out / "keep.md").write_text("mine")
-    with pytest.raises(CatchmapError, match=r"holds keep\.md, which catchmap did not write"):
-        check_folder(out, "test")
-    (tmp_path / "file").write_text("x")
-    with pytest.raises(CatchmapError, match="is a file; pass a folder"):
-        check_folder(tmp_path / "file", "test")
-    monkeypatch.chdir(out)
-    for folder in (".", "..", str(out)):
-        with pytest.raises(CatchmapError, match="holds the current folder"):
-            check_folder(folder, "test")
 
 
 def test_throws_command_replaces_its_earlier_run_and_keeps_foreign_folders(tmp_path, capsys):

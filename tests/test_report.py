@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from catchmap.__main__ import main
-from hostile import changed, one_line_refusal, run_in_process, snapshot
+from hostile import changed, kept_on_disk, one_line_refusal, run_in_process, snapshot
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 needs_chromium = pytest.mark.skipif(
@@ -35,18 +35,10 @@ def campaign(tmp_path_factory):
 
 def open_page(browser_page, path: Path):
     """Open ``path`` from disk; returns (console errors, requests that left the disk)."""
-    errors, remote = [], []
+    errors = []
     browser_page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     browser_page.on("pageerror", lambda e: errors.append(str(e)))
-
-    def route(r):
-        if r.request.url.startswith("file://"):
-            r.continue_()
-        else:
-            remote.append(r.request.url)
-            r.abort()
-
-    browser_page.route("**/*", route)
+    remote = kept_on_disk(browser_page)
     browser_page.goto(path.as_uri())
     browser_page.wait_for_selector("body[data-ready='1']", timeout=10_000)
     return errors, remote
