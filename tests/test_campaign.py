@@ -225,7 +225,11 @@ def test_ray_backend_gives_the_process_backends_records():
 def test_a_latched_ctrl_c_stops_at_the_next_finished_throw_and_keeps_it():
     """CPython drops a KeyboardInterrupt raised inside a finalizer: the latch still stops
     the campaign, after keeping the throw that finished."""
-    from catchmap.evaluation.campaign import _collect, _ctrl_c_latched
+    import os
+    import signal
+
+    from catchmap.evaluation.campaign import _collect
+    from catchmap.files import signals_latched
 
     class Done:
         trace = None
@@ -234,11 +238,14 @@ def test_a_latched_ctrl_c_stops_at_the_next_finished_throw_and_keeps_it():
             return self
 
     finished = {}
-    with _ctrl_c_latched() as latch:
-        latch.set()  # as the handler does before raising
+    with pytest.raises(KeyboardInterrupt), signals_latched():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler runs here, and its exception is lost
+        except KeyboardInterrupt:
+            pass
         results = (done for done in [Done(), Done(), Done()])
-        with pytest.raises(KeyboardInterrupt):
-            _collect(enumerate(results), results, finished, None, None, None, latch)
+        _collect(enumerate(results), results, finished, None, None, None)
     assert list(finished) == [0]
 
 

@@ -471,12 +471,15 @@ def test_an_interruption_an_extension_swallowed_still_commits_nothing_c12(
     property (seen: SIGTERM at 0.5 s into a demo ended it with status 0); the latch keeps
     the command from committing anything after the signal."""
     import catchmap.evaluation.episode as episode
-    from catchmap.files import interrupt
 
     run_throw = episode.run_throw
 
     def swallowed(*args, **kwargs):
-        interrupt(True)  # what the handler latches before its exception is lost
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.05)  # the handler runs here, and its exception is lost
+        except KeyboardInterrupt:
+            pass
         return run_throw(*args, **kwargs)
 
     monkeypatch.setattr(episode, "run_throw", swallowed)

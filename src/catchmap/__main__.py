@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from contextlib import contextmanager
 from pathlib import Path
 
 from catchmap.arm.profiles import DEFAULT_PROFILE, PROFILES
@@ -1026,39 +1025,6 @@ def _stdout_outputs(args: argparse.Namespace) -> bool:
     return any(is_stdout(getattr(args, flag, None)) for flag in ("json", "out"))
 
 
-@contextmanager
-def _interruptible():
-    """SIGTERM as Ctrl-C for the command's life: both raise KeyboardInterrupt, which the
-    command turns into what it kept (a campaign its stream) and `main` into one line.
-
-    An extension may swallow the exception (CasADi's SWIG wrappers do, when it is raised
-    in a property they read), so the signal is also latched (`catchmap.files.interrupt`):
-    no output is committed after it, and `main` reports the interruption at the end."""
-    import signal
-    import threading
-
-    from catchmap.files import interrupt
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def terminate(signum, frame):
-        interrupt(True)
-        raise KeyboardInterrupt
-
-    signals = (signal.SIGINT, signal.SIGTERM)
-    interrupt(False)
-    before = [signal.signal(signum, terminate) for signum in signals]
-    try:
-        yield
-        interrupt(None)  # raises if a signal came and was swallowed on its way
-    finally:
-        for signum, handler in zip(signals, before, strict=True):
-            signal.signal(signum, handler)
-        interrupt(False)  # the latch is the command's: library calls after it are free
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (errors a user caused print one line,
     an interruption too, status 130)."""
@@ -1074,10 +1040,10 @@ def main(argv: list[str] | None = None) -> int:
         "figure2": _figure2,
         "scene": _scene,
     }
-    from catchmap.files import standard_output_kept
+    from catchmap.files import signals_latched, standard_output_kept
 
     try:
-        with _interruptible():
+        with signals_latched():
             seed = getattr(args, "seed", None)
             if seed is not None:
                 from catchmap.ball.scenarios import MAX_SEED

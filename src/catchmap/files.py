@@ -27,17 +27,55 @@ MARKER = ".catchmap"  # in every folder catchmap fills: {"written_by": "catchmap
 
 
 _kept_stdout: list = []  # where `-` writes while `standard_output_kept` is in force
-_interrupted: list[bool] = [False]  # a Ctrl-C or SIGTERM came (see `interrupt`)
+_interrupted: list[bool] = [False]  # a Ctrl-C or SIGTERM came (see `signals_latched`)
+_latching: list[bool] = [False]  # `signals_latched` is in force
 
 
-def interrupt(came: bool | None) -> None:
-    """Latch (True) or clear (False) that the command was interrupted; None: raise
-    KeyboardInterrupt if it was. Output is committed only where no interruption came,
-    even one that an extension swallowed on its way (`write_atomic`, `replaced_folder`)."""
-    if came is not None:
-        _interrupted[0] = came
-    elif _interrupted[0]:
-        raise KeyboardInterrupt
+class Signalled(KeyboardInterrupt):
+    """What a Ctrl-C or SIGTERM raises while `signals_latched` is in force: a
+    KeyboardInterrupt to every caller. Its own class, because CPython marks an exact
+    KeyboardInterrupt that leaves code an extension runs through ``PyRun_String`` as
+    unhandled and then ends the process by SIGINT after it was caught (status -2, not
+    the 130 `catchmap.__main__.main` returned; seen in 1 run of 40)."""
+
+
+@contextmanager
+def signals_latched() -> Iterator[None]:
+    """While in force, SIGINT and SIGTERM raise `Signalled` and are latched. An extension
+    may swallow the exception on its way (CasADi's SWIG wrappers do, in a property they
+    read; CPython drops it in a finalizer), so the latch stops the work anyway: no output
+    is committed after it (`write_atomic`, `replaced_folder`), a campaign stops at its
+    next finished throw, and leaving the block raises it. Nested use is the outer one's;
+    outside the main thread (where signals cannot be handled) it does nothing."""
+    import signal
+    import threading
+
+    if _latching[0] or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def latch(signum, frame):
+        _interrupted[0] = True
+        raise Signalled
+
+    signals = (signal.SIGINT, signal.SIGTERM)
+    _interrupted[0] = False
+    before = [signal.signal(signum, latch) for signum in signals]
+    _latching[0] = True
+    try:
+        yield
+        raise_if_interrupted()
+    finally:
+        for signum, handler in zip(signals, before, strict=True):
+            signal.signal(signum, handler)
+        _latching[0] = _interrupted[0] = False
+
+
+def raise_if_interrupted() -> None:
+    """Raise `Signalled` if a signal came while `signals_latched` is in force, even one
+    whose exception was swallowed: called before each commit and each next throw."""
+    if _interrupted[0]:
+        raise Signalled
 
 
 @contextmanager
@@ -182,7 +220,7 @@ def write_atomic(path: str | os.PathLike[str], content: str | bytes) -> None:
             os.fsync(fd)
         finally:
             os.close(fd)
-        interrupt(None)
+        raise_if_interrupted()
         os.replace(tmp, target)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -388,7 +426,7 @@ def replaced_folder(
         raise _error(f"cannot create output folder {path}: {exc.strerror}") from None
     try:
         yield new
-        interrupt(None)
+        raise_if_interrupted()
         _write_marker(new, kind, _entries(new)[0])
         if path.exists():
             check_folder(given, kind, flag)  # nothing of the user's appeared meanwhile

@@ -8,7 +8,6 @@ import os
 import signal
 import socket
 import sys
-import threading
 import time
 import traceback
 from contextlib import closing, contextmanager
@@ -23,6 +22,7 @@ from catchmap.errors import CatchmapError
 from catchmap.evaluation.episode import build_rig, run_throw
 from catchmap.evaluation.record import ThrowRecord, json_ready, record_dict
 from catchmap.evaluation.stats import Summary, summarize
+from catchmap.files import raise_if_interrupted, signals_latched
 from catchmap.reading import integer, number, parse_json, shown
 
 BACKENDS = ("process", "ray")
@@ -561,9 +561,9 @@ def evaluate_many(
     else:
         results = _process_results(pending, workers, rig_options, trace_dir is not None)
     try:
-        with _ctrl_c_latched() as interrupted:
+        with signals_latched():
             indexed = zip(todo, results, strict=False)
-            _collect(indexed, results, finished, stream, trace_dir, bar, interrupted)
+            _collect(indexed, results, finished, stream, trace_dir, bar)
     except BaseException:
         if stream is not None:
             stream.abandon()  # the error on its way is the one to report, not the file's
@@ -579,34 +579,9 @@ def evaluate_many(
     return records, replace(summary, throws_per_second=len(todo) / seconds)
 
 
-@contextmanager
-def _ctrl_c_latched():
-    """While the campaign runs (in the main thread), a Ctrl-C or a SIGTERM raises
-    KeyboardInterrupt (what every caller reads as an interruption: the finished throws
-    are kept) and is also latched: CPython drops a KeyboardInterrupt raised while a
-    finalizer runs, and the campaign would then go on to the end; the latch stops it at
-    the next finished throw. The handlers before are put back after. Yields the latch."""
-    latch = threading.Event()
-    if threading.current_thread() is not threading.main_thread():
-        yield latch
-        return
-
-    def latch_and_raise(signum, frame):
-        latch.set()
-        raise KeyboardInterrupt
-
-    signals = (signal.SIGINT, signal.SIGTERM)
-    previous = [signal.signal(signum, latch_and_raise) for signum in signals]
-    try:
-        yield latch
-    finally:
-        for signum, handler in zip(signals, previous, strict=True):
-            signal.signal(signum, handler)
-
-
-def _collect(indexed, results, finished: dict, stream, trace_dir, bar, interrupted) -> None:
+def _collect(indexed, results, finished: dict, stream, trace_dir, bar) -> None:
     """Keep each finished throw as it comes: streamed first, then its trace, the bar; stop
-    at the first throw after a Ctrl-C (``interrupted``)."""
+    at the first throw after a Ctrl-C or SIGTERM, even one an extension swallowed."""
     with closing(results):
         for index, done in indexed:
             if stream is not None:
@@ -617,5 +592,4 @@ def _collect(indexed, results, finished: dict, stream, trace_dir, bar, interrupt
             finished[index] = done._replace(trace=None)
             if bar is not None:
                 bar.update(1)
-            if interrupted.is_set():
-                raise KeyboardInterrupt
+            raise_if_interrupted()
