@@ -7,12 +7,18 @@
 # The curves leave out direct0 (the card has it; it follows direct closely) to save time:
 # a stereo throw through predict-then-plan costs several seconds on 2 cores.
 #   OUT=rivals N_CURVE=40 N_CARD=200 scripts/rivals_card.sh
+# The headline seed (issue 28), by a rule written before its run: the first 8 hex digits of
+# SHA-256("catchmap headline card, issue 28") as an integer. Seed 4242 was the development
+# seed of the cards before it; 7, 1001, 2001 and 3001 are development, training,
+# validation and held-out seeds of the intercept. Use it once; the next table's rule
+# takes the next issue's number.
 set -euo pipefail
 OUT=${OUT:-rivals}
 N_CURVE=${N_CURVE:-40}
 N_CARD=${N_CARD:-200}
-SEED=${SEED:-4242}
-CURVES=${CURVES:-direct,predictive,predict-once}
+SEED=${SEED:-$(python3 -c 'import hashlib; print(int(hashlib.sha256(b"catchmap headline card, issue 28").hexdigest()[:8], 16))')}
+CARD=${CARD:-direct,direct0,intercept,intercept-oracle,predictive,predict-once}
+CURVES=${CURVES:-direct,intercept,predictive,predict-once}
 mkdir -p "$OUT"
 run() {  # run STUDY ARGS...: one compare, its table and plot in OUT/STUDY, its JSON beside
   local study=$1
@@ -20,7 +26,7 @@ run() {  # run STUDY ARGS...: one compare, its table and plot in OUT/STUDY, its 
   catchmap compare --seed "$SEED" --vision stereo --resume --out "$OUT/$study" \
     --json "$OUT/$study.json" "$@"
 }
-run card --families paper,deflect,late,lob,wide,spin,gust,stray --n "$N_CARD"
+run card --controllers "$CARD" --families paper,deflect,late,lob,wide,spin,gust,stray --n "$N_CARD"
 run fps --controllers "$CURVES" --sweep fps=1000,250,60,30 --n "$N_CURVE"
 run distance --controllers "$CURVES" --sweep distance=2.5,1.6,1.2,0.8 --n "$N_CURVE"
 run latency --controllers "$CURVES" --sweep latency=0.001,0.01,0.03 --n "$N_CURVE"

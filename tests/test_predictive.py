@@ -213,7 +213,10 @@ def test_predictive_catches_a_paper_throw_in_simulation():
     throw = generate_throws(1, seed=0)[0]
     record = run_throw(throw, controller_name="predictive")
     assert record.success, record.reason
-    assert record.pos_error_m < 0.01 and record.rel_speed_mps < 1.0
+    # With the shared hand (issue 28) its catch is declared on the palm, before its
+    # crossing, while the arm is still matching the ball: 1.6 m/s apart there (0.4 at the
+    # crossing, with the rivals' own hand before).
+    assert record.pos_error_m < 0.01 and record.rel_speed_mps < 2.0
 
 
 def test_a_first_estimate_that_misses_the_surface_does_not_end_the_throw():
@@ -249,18 +252,15 @@ def test_predictive_step_never_raises_and_commands_stay_finite_and_within_limits
         assert np.all(np.abs(command.qd_des) <= ROBOT.qd_max + 1e-9)
 
 
-def test_the_rivals_keep_a_hand_setting_the_caller_chose():
-    """The rivals have no on-palm catch and no closing lead by default, but a value the
-    caller set (other than the direct controller's default) is theirs, not replaced."""
+def test_every_controller_gets_the_settings_it_is_given_hand_included():
+    """Issue 28: one hand for everyone. The rivals once had their own (no on-palm catch, no
+    closing lead); now every controller takes the caller's settings as they are."""
     from catchmap.control.direct import ControllerConfig
+    from catchmap.control.registry import CONTROLLERS
 
     robot = Robot()
     learned = load_default_mapping(robot)
-    for name in ("predictive", "predict-once"):
-        default = make_controller(name, robot, learned).config
-        assert (default.on_palm_m, default.close_lead_s) == (0.0, 0.0)
-        chosen = ControllerConfig(close_lead_s=0.008, on_palm_m=0.02, kp=(2000.0,) * 4)
-        config = make_controller(name, robot, learned, chosen).config
-        assert (config.on_palm_m, config.close_lead_s, config.kp) == (0.02, 0.008, chosen.kp)
-        direct = make_controller("direct", robot, learned, chosen).config
-        assert direct is chosen
+    chosen = ControllerConfig(close_lead_s=0.008, on_palm_m=0.02, kp=(2000.0,) * 4)
+    for name in CONTROLLERS:
+        assert make_controller(name, robot, learned, chosen).config is chosen
+        assert make_controller(name, robot, learned).config == ControllerConfig()

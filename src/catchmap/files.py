@@ -60,15 +60,16 @@ def signals_latched() -> Iterator[None]:
 
     signals = (signal.SIGINT, signal.SIGTERM)
     _interrupted[0] = False
-    before = [signal.signal(signum, latch) for signum in signals]
     _latching[0] = True
+    before = []
     try:
+        before.extend(signal.signal(signum, latch) for signum in signals)
         yield
         raise_if_interrupted()
     finally:
-        for signum, handler in zip(signals, before, strict=True):
+        _latching[0] = _interrupted[0] = False  # first: a second signal may come below
+        for signum, handler in zip(signals, before, strict=False):
             signal.signal(signum, handler)
-        _latching[0] = _interrupted[0] = False
 
 
 def raise_if_interrupted() -> None:

@@ -458,3 +458,54 @@ def flight_states(
 
     t, p, v, _ = Replay(throw).grid(1.0 / rate_hz)
     return FlightStates(t, p, v, acceleration(v, ball))
+
+
+class FlightPredictor:
+    """A ball's flight predicted from a state under a ball model: ``fly``'s integrator
+    (``flight.c``, RK4 with 4 substeps a sample; its Python reference without a compiler)
+    on a calm flight, into an array this object owns (no allocation a call, compiled).
+
+    Args:
+        ball: the model the flight is predicted with (an estimator's nominal ball).
+        n: samples after the first. dt_s: their spacing [s].
+
+    After :meth:`predict`, ``states`` holds (p [m], v [m/s], a [m/s²]) per sample, shape
+    (n + 1, 9), the first row the state given; overwritten by the next call.
+    """
+
+    def __init__(self, ball: BallParams, n: int, dt_s: float) -> None:
+        self.ball, self.n, self.dt_s = ball, int(n), float(dt_s)
+        self.states = np.zeros((self.n + 1, 9))
+        self._x = np.zeros(24)
+        self._x[6:9] = (-ball.drag_per_speed2, -ball.gravity, ball.magnus_per_spin)
+        self._x[9:12] = np.asarray(ball.spin, dtype=float)
+        self._x[15:24] = np.eye(3).ravel()
+        self._calm = np.zeros(self.n + 1, dtype=np.uint8)
+        self._lib = _native()
+
+    def __getstate__(self) -> dict:
+        """What a copy is made of: all but the compiled library (loaded again)."""
+        return {**self.__dict__, "_lib": None}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._lib = _native()
+
+    def predict(self, p, v) -> np.ndarray:
+        """The flight from position ``p`` [m] and velocity ``v`` [m/s]: ``states``."""
+        x = self._x
+        x[0:3], x[3:6] = p, v
+        if self._lib is not None:
+            self._lib.cm_fly_one(
+                x.ctypes.data,
+                self.n,
+                self.dt_s,
+                -1,
+                self._calm.ctypes.data,
+                self.states.ctypes.data,
+            )
+            return self.states
+        throw = Throw(np.zeros(1), x[None, 0:3], v_release=x[3:6], ball=self.ball)
+        _, p_all, v_all, a_all = _fly_one_python(throw, self.n, self.dt_s)
+        self.states[:] = np.hstack([p_all, v_all, a_all])
+        return self.states

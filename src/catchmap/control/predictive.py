@@ -23,14 +23,17 @@ first ball it is given (the track confirmed) whose predicted flight reaches the 
 ``SETTLE_S`` before), or sooner where it can wait no longer (only its highest effort still
 arrives on time). Planned on the first confirmed ball, as it was, it spent its one plan
 on the estimate's roughest velocity.
-Everything else is the direct controller's: the limit shield, computed-torque tracking,
-the hand closing on the predicted catch time, the catch declared when the ball crosses the
-catching surface, the follow-through and the brake, the guard.
+Everything else is the direct controller's, settings included (one
+:class:`ControllerConfig` for every controller): the limit shield, computed-torque
+tracking, the hand closing on the predicted catch time with the same lead, the on-palm
+catch, the catch declared when the ball crosses the catching surface, the follow-through
+and the brake, the guard. (Until issue 28 the rivals had no closing lead and no on-palm
+catch; given the direct controller's hand, ``predictive`` went from 17 to 20 of 20 paper
+throws.)
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import NamedTuple
 
@@ -122,26 +125,6 @@ def _entry(p0, v0, p1, v1, h, center, r2):
     return u, _hermite(p0, v0, p1, v1, h, u), dp / h
 
 
-# The direct controller's hand settings that the rivals do without, unless told otherwise.
-RIVAL_HAND = {"on_palm_m": 0.0, "close_lead_s": 0.0}
-
-
-def rival_config(config: ControllerConfig | None = None) -> ControllerConfig:
-    """``config`` (default: the direct controller's) with the rivals' own hand where it
-    leaves the hand's settings at the direct controller's defaults.
-
-    Their catch is where their plan meets the surface: the direct mapping's catch on the
-    palm before the surface (``on_palm_m``) cost ``predictive`` 3 of 30 paper throws
-    (dropped from the hand after an early follow-through), so they have none. Their hand
-    is timed by their plan's crossing, not by the direct mapping's extrapolated s: no
-    closing lead (``close_lead_s``) either. A value other than the direct controller's
-    default is the caller's choice and is kept.
-    """
-    config, default = config or ControllerConfig(), ControllerConfig()
-    own = {k: v for k, v in RIVAL_HAND.items() if getattr(config, k) == getattr(default, k)}
-    return dataclasses.replace(config, **own)
-
-
 class PredictiveController(CatchController):
     """Predict-then-plan (see the module's docstring); a :class:`Controller`.
 
@@ -167,7 +150,7 @@ class PredictiveController(CatchController):
     ) -> None:
         if not (math.isfinite(replan_s) and replan_s >= 0.0):
             raise InvalidParameter(f"replan_s must be a finite time >= 0 s, got {replan_s}")
-        config = config or rival_config()
+        config = config or ControllerConfig()
         super().__init__(robot, learned, config, use_fast=False, q_ready=q_ready, dt_s=dt_s)
         near = self.mapping.near_side
         if not near.available:

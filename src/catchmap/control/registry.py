@@ -9,6 +9,14 @@ shares, hand timing) — and returns a :class:`catchmap.control.types.Controller
 - ``predictive``: predict-then-plan, re-planned every cycle
   (:class:`catchmap.control.predictive.PredictiveController`).
 - ``predict-once``: the same plan made once and never revised: the open-loop interceptor.
+- ``intercept``: predict-then-plan as the field builds it, the intercept chosen anywhere
+  in reach on the predicted flight, plans checked by inverse dynamics
+  (:class:`catchmap.control.intercept.InterceptController`).
+- ``intercept-oracle``: the same fed the true flight, its upper bound (an analysis
+  controller: it reads the simulator's truth).
+
+Every one of them takes the same :class:`ControllerConfig`: the same servo gains, limits'
+shares and hand (closing lead, on-palm catch, follow-through, brake).
 
 :func:`register_controller` adds one (in the process that runs the throws: campaign
 workers are forked from it, Ray workers are not).
@@ -40,15 +48,25 @@ def _direct0(robot, learned, config):
 
 
 def _predictive(robot, learned, config, once=False):
-    from catchmap.control.predictive import PredictiveController, rival_config
+    from catchmap.control.predictive import PredictiveController
 
-    # The rivals' own hand (rival_config) where ``config`` leaves the hand's settings at the
-    # direct controller's defaults; a value set otherwise is kept.
-    return PredictiveController(robot, learned, rival_config(config), once)
+    return PredictiveController(robot, learned, config, once)
 
 
 def _predict_once(robot, learned, config):
     return _predictive(robot, learned, config, once=True)
+
+
+def _intercept(robot, learned, config):
+    from catchmap.control.intercept import InterceptController
+
+    return InterceptController(robot, learned, config)
+
+
+def _intercept_oracle(robot, learned, config):
+    from catchmap.control.intercept import InterceptOracle
+
+    return InterceptOracle(robot, learned, config)
 
 
 CONTROLLERS: dict[str, Factory] = {
@@ -56,6 +74,8 @@ CONTROLLERS: dict[str, Factory] = {
     "direct0": _direct0,
     "predictive": _predictive,
     "predict-once": _predict_once,
+    "intercept": _intercept,
+    "intercept-oracle": _intercept_oracle,
 }
 
 

@@ -77,7 +77,8 @@ def build_rig(
             :class:`catchmap.control.direct.CatchController` (``hand=False``: no hand).
         controller: another controller to run instead; else the one called
             ``controller_name`` (:mod:`catchmap.control.registry`: ``direct``, ``direct0``,
-            ``predictive``, ``predict-once`` or a registered one).
+            ``predictive``, ``predict-once``, ``intercept``, ``intercept-oracle`` or a
+            registered one).
         vision: ``ideal`` (the simulation's true ball state), ``stereo`` (cameras with
             rasterized discs, triangulation, the estimator) or ``rendered`` (the same from
             MuJoCo's rendered frames). vision_config, estimator_config: their settings.
@@ -180,6 +181,9 @@ def simulate(
     sim, controller = rig.sim, rig.controller
     controller.reset()
     sim.reset(rig.q_start, throw)
+    observe = getattr(controller, "observe_flight", None)
+    if observe is not None:  # an analysis controller (an oracle) is given the true flight
+        observe(flight_states(throw, rig.ball))
     # Each throw's image noise is its own, whatever worker or order runs it.
     rig.sensor.reset(seed=zlib.crc32(throw.name.encode("utf-8", "surrogateescape")))
     monitor = Monitor(sim, rig.robot, estimate_errors=rig.vision != "ideal")

@@ -1,0 +1,530 @@
+"""Predict-then-plan as the field builds it (issue 28): ``intercept`` and its oracle.
+
+The strongest rival this arm allows (DESIGN §6, "a fair rival"), after Bäuml et al.
+(2010), Kim & Billard (2014) and Lampariello et al. (2011), behind the same
+:class:`catchmap.control.types.Controller` protocol, with the same sensors, limits, limit
+shield, servo, hand, follow-through, brake and guard as the direct mapping
+(:class:`catchmap.control.direct.CatchController`, whose settings it takes unchanged).
+
+Every cycle, from the ball state it is given:
+
+1. **Predict** the flight with the estimator's own model (the nominal ball: gravity and
+   quadratic drag; :class:`catchmap.ball.flight.FlightPredictor`, the simulation's own
+   integrator) for ``HORIZON_S``, a sample every ``PREDICT_STEP_S``.
+2. **Where and when:** every predicted sample is a candidate intercept. Its catch pose is
+   the arm's inverse kinematics there (:class:`ElbowReach`, closed form, the unmapped
+   joints at their nominal values, as the direct mapping holds them), its joint velocity
+   ``J⁻¹ v`` scaled down uniformly as far as the speed limits ask (a velocity match as far
+   as the arm can; where that is late, the least match the hand holds, if sooner). It is
+   kept where the pose is inside the limits, the relative speed left is at most the
+   speed the hand holds (``HOLD_SPEED_MPS`` by default), the ball does not come at the
+   back of the palm (within ``PALM_ANGLE_RAD`` of the palm's normal reversed: with J3
+   held the pose fixes the palm; the direct mapping's catches come at 87–88°), and
+   the follow-through has room (its line to rest stays
+   reachable, inside the limits and within the speed limits). Its time margin is
+   ``t_k − now − T_k``, with ``T_k`` the time-optimal duration to its catch state at the
+   highest effort (Ruckig, jerk-limited). Chosen: among those with at least ``MARGIN_S``
+   of margin, the one whose catch needs the least joint speed (as a share of the limits:
+   the most left for tracking and the follow-through), then the most margin; where none
+   has that margin, the most (the least late): always the best reachable intercept, no
+   give-up timer while a plan is due (the catch is given up when the predicted flight
+   has left the reach, no plan due, for ``lost_ball_s``). Where no new plan is on time,
+   the plan under way is kept while it is.
+3. **How to move:** a Ruckig trajectory from the *measured* joints (and the plan's
+   acceleration) to the catch state, arriving at ``t_k``; its acceleration limits the least
+   share of ``τ_max / M_ii`` (:data:`EFFORTS`) whose plan arrives on time *and* whose
+   inverse dynamics along the whole plan (``PLAN_SAMPLES`` instants, the full rigid-body
+   dynamics) stay within ``PLAN_TORQUE_SHARE`` of the torque limits, the rest left to the
+   servo's feedback. A plan that meets neither is not taken; the next candidate is tried.
+4. **Track** it with the computed-torque servo; the hand closes on the planned catch time
+   (the shared closing lead); the catch is declared when the ball, as seen, reaches the
+   palm (the shared on-palm rule) or at the planned time with the ball within ``CAGE_M``
+   of the catch point; then the shared follow-through.
+
+``intercept-oracle`` is the same controller fed the true flight instead of the estimator
+(:meth:`InterceptController.observe_flight`, called by
+:func:`catchmap.evaluation.episode.simulate`): no estimation or prediction error, the
+upper bound of predict-then-plan on this arm. It is an analysis controller, not one a robot
+can run: it reads the simulator's truth.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from catchmap.arm.robot import Q_READY, Robot
+from catchmap.ball.flight import FlightPredictor, FlightStates
+from catchmap.ball.params import DEFAULT_BALL, BallParams
+from catchmap.control.direct import ControllerConfig
+from catchmap.control.predictive import PredictiveController
+from catchmap.control.types import BallState
+from catchmap.errors import InvalidParameter
+from catchmap.mapping.learned import LearnedMapping
+from catchmap.mapping.mapping import Mapping
+
+# The flight is predicted this far ahead [s], a sample every PREDICT_STEP_S [s] (RK4 with
+# four substeps: 1 ms, the simulation's own step).
+HORIZON_S = 0.6
+PREDICT_STEP_S = 4e-3
+# Shares of the torque-limited accelerations (τ_max / M_ii in the pose the plan starts
+# from) a plan tries, least first; each plan is checked by inverse dynamics.
+EFFORTS = (0.2, 0.3, 0.45, 0.6, 0.8, 1.0)
+# A plan's inverse-dynamics torque stays within this share of the limits where its
+# accelerations peak and at PLAN_SAMPLES instants along it: the rest is the servo's. Where no
+# plan does, the on-time one of the least torque is taken if it is within the limits.
+PLAN_TORQUE_SHARE = 0.9
+PLAN_SAMPLES = 8
+# Where no plan is within PLAN_TORQUE_SHARE, the on-time one of the least torque is taken if
+# it is within this share: the limits, less 3% for the instants between the checks (seen:
+# 2.6% more between them).
+FALLBACK_TORQUE_SHARE = 0.97
+# The relative speed at the catch the hand holds [m/s]: a first contact slower than this is
+# what the judge calls velocity-matched (catchmap.evaluation.monitor.IMPACT_SPEED_MPS, the
+# same number: a test); faster ones are impacts the fingers must cage. A candidate whose
+# velocity match, scaled to the speed limits, leaves more is not taken.
+HOLD_SPEED_MPS = 1.5
+# Joint speeds of a catch state stay under this share of the limits (the shield's room).
+CATCH_SPEED_SHARE = 0.95
+# The ball's velocity is within this of the palm's normal, reversed [rad]: not at the back
+# of the palm (the direct mapping's catches come at 87-88 degrees).
+PALM_ANGLE_RAD = math.radians(95.0)
+# At the planned catch time, a ball within this of the catch point is in the hand [m] (the
+# ball's radius and the fingers' reach around it).
+CAGE_M = 0.05
+# Joint velocities are central differences of the closed-form reach over this [s].
+RATE_STEP_S = 1e-4
+# Where along the follow-through's line (shares of its length) its room is checked.
+FOLLOW_POINTS = (0.0, 0.25, 0.5, 0.75, 1.0)
+# Candidates sooner than this are not planned for [s].
+MIN_LEAD_S = 4e-3
+# The criterion: among intercepts with at least MARGIN_S of time margin, the one whose
+# catch needs the least joint speed (its largest share of a limit, in steps of
+# SPEED_STEP), then the most margin; where none has MARGIN_S, the most margin [s], [-].
+MARGIN_S = 0.0
+SPEED_STEP = 0.05
+# The chosen intercept changes only for one with this much more time margin [s].
+HYSTERESIS_S = 2e-3
+
+
+class ElbowReach:
+    """The arm's inverse kinematics of the catch point in closed form, vectorized, on the
+    near side: for an arm whose first two mapped joints' axes cross at the shoulder (the
+    direct mapping's :class:`catchmap.mapping.linearized.NearSideInverse`), with the
+    unmapped joints at their nominal values, ``l(q) = o + R₁(q₁) R₂(q₂) f(q_e)`` where the
+    elbow turns ``f`` on a circle: ``|f(q_e)|² = A + B cos q_e + C sin q_e``, so q_e follows
+    from the distance to the shoulder (the root on q_α's side of the longest reach), and q₁,
+    q₂ turn the arm's plane to the point and tilt ``f`` onto it, as ``NearSideInverse``
+    does for the linearized kinematics.
+
+    Args:
+        mapping: the direct mapping (its structure and arm).
+    """
+
+    def __init__(self, mapping: Mapping) -> None:
+        near, spec, robot = mapping.near_side, mapping.spec, mapping.robot
+        if not near.available:
+            raise InvalidParameter(
+                "intercept needs the shoulder's axes to cross (closed-form reach); "
+                "this arm's mapping has none"
+            )
+        self.robot, self.spec, self.near = robot, spec, near
+        self.slots = near.slots  # the mapped slots of (q1, q2, q_e)
+        self.mapped = np.array(spec.mapped)
+
+        def f(angle):
+            q = np.array(spec.q_nominal, dtype=float)
+            q[list(spec.mapped)] = 0.0
+            q[spec.elbow] = angle
+            origin, axes = robot.catch_pose(q)
+            return origin - near.o, axes[:, 2]
+
+        (p0, n0), (p90, n90), (p180, n180) = f(0.0), f(np.pi / 2), f(np.pi)
+        # f(θ) = m + P cos θ + Q sin θ (a point turned about the elbow's axis), the palm's
+        # normal likewise.
+        self.m, self.P = 0.5 * (p0 + p180), 0.5 * (p0 - p180)
+        self.Q = p90 - self.m
+        self.mn, self.Pn = 0.5 * (n0 + n180), 0.5 * (n0 - n180)
+        self.Qn = n90 - self.mn
+        self.A = self.m @ self.m + self.P @ self.P
+        self.B, self.C = 2.0 * self.m @ self.P, 2.0 * self.m @ self.Q
+        self.R = math.hypot(self.B, self.C)
+        self.peak = math.atan2(self.C, self.B)  # the elbow angle of the longest reach
+        self.side = 1.0 if _wrapped(spec.q_alpha - self.peak) >= 0.0 else -1.0
+        self.r_max = math.sqrt(self.A + self.R)
+        self.r_min = math.sqrt(max(self.A - self.R, 0.0))
+
+    def solve(self, p: np.ndarray, normals: int | None = None):
+        """Catch poses for points ``p`` [m], shape (n, 3): (q over the mapped joints [rad],
+        shape (n, 3); the palm's normal at the first ``normals`` points (default: all),
+        shape (normals, 3); reachable, shape (n,))."""
+        near = self.near
+        d = p - near.o
+        dist2 = np.einsum("ij,ij->i", d, d)
+        cos_arg = (dist2 - self.A) / self.R
+        ok = np.abs(cos_arg) <= 1.0
+        theta = self.peak + self.side * np.arccos(np.clip(cos_arg, -1.0, 1.0))
+        c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+        u = self.m + self.P * c + self.Q * s
+        ex, ey, ez = near._ex, near._ey, near.a1
+        dx, dy, dz = d @ ex, d @ ey, d @ ez
+        ux, uy, uz = u @ ex, u @ ey, u @ ez
+        q1 = np.arctan2(dy, dx) - np.arctan2(uy, ux)
+        tilt = np.arctan2(np.hypot(dx, dy), dz) - np.arctan2(ux, uz)
+        q2 = near._sense * tilt
+        q = np.empty((len(p), 3))
+        q[:, self.slots[0]] = _wrapped(q1)
+        q[:, self.slots[1]] = _wrapped(q2)
+        q[:, self.slots[2]] = theta
+        # The normal turned as the arm is: q2 about a2, then q1 about a1.
+        k = len(p) if normals is None else normals
+        n0 = self.mn + self.Pn[None, :] * c[:k] + self.Qn[None, :] * s[:k]
+        normal = _rotated(_rotated(n0, near.a2, q2[:k]), near.a1, q1[:k])
+        return q, normal, ok
+
+
+def _wrapped(angle):
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _rotated(v: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rows of ``v`` turned about the unit ``axis`` by ``angle`` (one per row), Rodrigues."""
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    x, y, z = axis
+    turned = v @ np.array([[0.0, z, -y], [-z, 0.0, x], [y, -x, 0.0]])  # axis × each row
+    return v * c + turned * s + np.outer(v @ axis, axis) * (1.0 - c)
+
+
+class InterceptController(PredictiveController):
+    """Predict-then-plan with a free intercept (see the module's docstring); a
+    :class:`catchmap.control.types.Controller`.
+
+    Args:
+        robot, learned, config, q_ready, dt_s: as :class:`CatchController` (``learned``
+            gives the arm's structure only: its α is not used); ``config`` is the direct
+            controller's, hand included.
+        ball: the ball model the flight is predicted with.
+        hold_speed_mps: the relative speed at the catch the hand is taken to hold [m/s].
+
+    Attributes (for inspection): ``intercept`` (the chosen (t [s], p [m], v [m/s]) or
+    None), ``effort``, ``replans``, ``candidates`` (how many were reachable last cycle).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        learned: LearnedMapping,
+        config: ControllerConfig | None = None,
+        ball: BallParams = DEFAULT_BALL,
+        hold_speed_mps: float = HOLD_SPEED_MPS,
+        q_ready: np.ndarray = Q_READY,
+        dt_s: float = 1e-3,
+    ) -> None:
+        super().__init__(
+            robot, learned, config or ControllerConfig(), ball=ball, q_ready=q_ready, dt_s=dt_s
+        )
+        if not (math.isfinite(hold_speed_mps) and hold_speed_mps >= 0.0):
+            raise InvalidParameter(f"hold_speed_mps must be a speed >= 0, got {hold_speed_mps}")
+        self.hold_speed_mps = float(hold_speed_mps)
+        self.reach = ElbowReach(self.mapping)
+        self.predictor = FlightPredictor(ball, round(HORIZON_S / PREDICT_STEP_S), PREDICT_STEP_S)
+        self._speed_limit = CATCH_SPEED_SHARE * robot.qd_max[self.reach.mapped]
+        cfg = self.config
+        # The follow-through's stopping distance at speed v is about v²/(2 decel).
+        self._stop_per_speed2 = 0.5 / cfg.follow_decel
+
+    def reset(self) -> None:
+        """Back to waiting, before a new throw."""
+        super().reset()
+        self.intercept = None
+        self.candidates = 0
+        self._t_seen_reach = None
+
+    # --- the flight ----------------------------------------------------------------------
+
+    def _ball(self, time_s: float, ball: BallState | None) -> BallState | None:
+        """The ball this controller uses: the one it is given."""
+        return ball
+
+    def _flight_ahead(self, time_s: float, ball: BallState):
+        """The flight ahead: (times [s], positions [m], velocities [m/s]), shape (n,),
+        (n, 3), (n, 3)."""
+        states = self.predictor.predict(ball.p, ball.v)
+        times = ball.t_s + PREDICT_STEP_S * np.arange(len(states))
+        return times, states[:, 0:3], states[:, 3:6]
+
+    # --- where and when ------------------------------------------------------------------
+
+    def _candidates(self, time_s: float, ball: BallState):
+        """The intercepts the arm can take on the flight ahead, soonest first: (t [s],
+        p [m], v [m/s], q* [rad], q̇* the closest velocity match [rad/s], its largest share
+        of a speed limit, q̇* the least match the hand holds [rad/s]) each; None: none."""
+        t, p, v = self._flight_ahead(time_s, ball)
+        reach = self.reach
+        r2 = np.einsum("ij,ij->i", p - reach.near.o, p - reach.near.o)
+        # Ahead, in reach, and before the ball's closest approach to the shoulder.
+        coming = np.append(r2[1:] < r2[:-1], False)
+        rows = np.flatnonzero((t >= time_s + MIN_LEAD_S) & (r2 <= reach.r_max**2) & coming)
+        if len(rows) == 0:
+            return None
+        t, p, v = t[rows], p[rows], v[rows]
+        n, speed = len(p), np.linalg.norm(v, axis=1)
+        # Every pose at once: the catch, the follow-through's points, their velocities.
+        u = v / np.maximum(speed, 1e-12)[:, None]
+        stop = speed * speed * self._stop_per_speed2
+        points = [p] + [p + u * (f * stop)[:, None] for f in FOLLOW_POINTS]
+        moving = [v] + [u * (speed * math.sqrt(1.0 - f))[:, None] for f in FOLLOW_POINTS]
+        x, w = np.concatenate(points), np.concatenate(moving)
+        h = RATE_STEP_S
+        q, normal, ok = reach.solve(np.concatenate([x, x + h * w, x - h * w]), n)
+        m = len(x)
+        rate = _wrapped(q[m : 2 * m] - q[2 * m :]) / (2.0 * h)
+        mapped = reach.mapped
+        low, high = self.shield.low[mapped], self.shield.high[mapped]
+        good = ok[:m] & ok[m : 2 * m] & ok[2 * m :] & np.all((q[:m] >= low) & (q[:m] <= high), 1)
+        fast = np.all(np.abs(rate[n:]) <= self.robot.qd_max[mapped], axis=1)
+        room = np.all((good[n:] & fast).reshape(len(FOLLOW_POINTS), n), axis=0)
+        facing = -np.einsum("ij,ij->i", normal, v) >= math.cos(PALM_ANGLE_RAD) * speed
+        qd_map = rate[:n]
+        # The closest velocity match the speed limits allow (J⁻¹ v scaled down uniformly),
+        # and the least one the hand holds (scaled so that hold_speed_mps is left).
+        scale = np.minimum(
+            1.0, 1.0 / np.maximum(np.max(np.abs(qd_map) / self._speed_limit, 1), 1e-12)
+        )
+        held = np.minimum(scale, np.maximum(0.0, 1.0 - self.hold_speed_mps / speed))
+        keep = good[:n] & room & facing & ((1.0 - scale) * speed <= self.hold_speed_mps)
+        out, nominal = [], np.asarray(self.mapping.spec.q_nominal, dtype=float)
+        for k in np.flatnonzero(keep).tolist():
+            pose, closest, least = nominal.copy(), np.zeros(self.robot.nq), np.zeros(self.robot.nq)
+            pose[mapped], closest[mapped], least[mapped] = (
+                q[k],
+                scale[k] * qd_map[k],
+                held[k] * qd_map[k],
+            )
+            share = float(np.max(np.abs(closest) / self.robot.qd_max))
+            out.append((float(t[k]), p[k], v[k], pose, closest, share, least))
+        return out or None
+
+    # --- the plan ------------------------------------------------------------------------
+
+    def _start(self, time_s, ball, q, qd) -> None:
+        import ruckig
+
+        n = self.robot.nq
+        self._otg = ruckig.Ruckig(n)
+        self._inp = inp = ruckig.InputParameter(n)
+        self._new_trajectory = lambda: ruckig.Trajectory(n)
+        self._ok = (ruckig.Result.Working, ruckig.Result.Finished)
+        inp.max_velocity, inp.max_jerk = self._limits
+        inp.target_acceleration = [0.0] * n
+        ball = self._ball(time_s, ball)
+        if not self._replan(time_s, ball, (*self._measured(q, qd), np.zeros(n))):
+            return  # nothing reachable on this flight yet: wait, and look again
+        self.t0_s = self._t_ball = time_s
+        self.phase = "track"
+
+    def _replan(self, time_s, ball, state) -> bool:
+        """Choose the intercept on the flight predicted from ``ball`` and plan to it from
+        ``state`` (q, q̇, q̈); returns whether a plan stands."""
+        self._t_plan = time_s
+        candidates = self._candidates(time_s, ball)
+        self.candidates = 0 if candidates is None else len(candidates)
+        if candidates is None:
+            return self._trajectory is not None
+        inp = self._inp
+        inp.current_position, inp.current_velocity, inp.current_acceleration = (
+            list(x) for x in state
+        )
+        self._acc_full = self.robot.tau_max / np.diag(self.robot.mass_matrix(state[0]))
+        inp.max_acceleration = list(self._acc_full)
+        inp.minimum_duration = None
+        margins = [c[0] - time_s - self._fastest(c[3], c[4]) for c in candidates]
+        if max(margins) < 0.0 and not self._on_time(time_s):
+            # Late with every closest velocity match: with the least one the hand holds?
+            for k, (t_k, p_k, v_k, q_k, _, _, held) in enumerate(candidates):
+                margin_held = t_k - time_s - self._fastest(q_k, held)
+                if margin_held > margins[k]:
+                    share = float(np.max(np.abs(held) / self.robot.qd_max))
+                    candidates[k] = (t_k, p_k, v_k, q_k, held, share, held)
+                    margins[k] = margin_held
+        keys = []
+        for (t_k, *_, share, _), margin in zip(candidates, margins, strict=True):
+            ranked = margin
+            if self.intercept is not None and abs(t_k - self.intercept[0]) < PREDICT_STEP_S / 2:
+                ranked += HYSTERESIS_S  # the current choice, unless clearly beaten
+            late = ranked < MARGIN_S
+            keys.append((late, 0 if late else round(share / SPEED_STEP), -ranked))
+        for k in sorted(range(len(keys)), key=keys.__getitem__)[:3]:
+            margin = margins[k]
+            if not math.isfinite(margin):
+                break
+            if margin < 0.0 and self._on_time(time_s):
+                return True  # the plan under way still arrives on time: better than late
+            if self._plan_to(time_s, candidates[k], on_time=margin >= 0.0):
+                return True
+        return self._trajectory is not None
+
+    def _fastest(self, q_k, qd_k) -> float:
+        """The time-optimal duration from the input's state to (q_k, q̇_k) at the highest
+        effort [s] (inf where Ruckig finds none)."""
+        inp = self._inp
+        inp.target_position, inp.target_velocity = list(q_k), list(qd_k)
+        trajectory, status = self._calculate(inp)
+        return trajectory.duration if status in self._ok else math.inf
+
+    def _on_time(self, time_s: float) -> bool:
+        """Whether the plan under way is still due at its intercept, not after it."""
+        if self._trajectory is None or self.intercept is None:
+            return False
+        end = self._t_start + self._trajectory.duration
+        return time_s < self.intercept[0] and end <= self.intercept[0] + self.dt_s
+
+    def _plan_to(self, time_s, candidate, on_time: bool) -> bool:
+        """Plan to ``candidate``: on time, with the least effort that arrives at its time
+        with its inverse dynamics within ``PLAN_TORQUE_SHARE`` of the torque limits (or,
+        failing that, the on-time plan of the least torque, if it is within
+        ``FALLBACK_TORQUE_SHARE``); late, as soon as it can within them. Returns whether
+        it planned."""
+        t_k, p_k, v_k, q_k, qd_k = candidate[:5]
+        inp = self._inp
+        inp.target_position, inp.target_velocity = list(q_k), list(qd_k)
+        inp.minimum_duration = t_k - time_s if on_time else None
+        efforts = EFFORTS if on_time else EFFORTS[::-1]
+        best = (FALLBACK_TORQUE_SHARE, None, 0.0)  # (peak share, trajectory, effort)
+        for effort in efforts:
+            inp.max_acceleration = list(effort * self._acc_full)
+            trajectory, status = self._calculate(inp)
+            if status not in self._ok:
+                continue
+            if on_time and time_s + trajectory.duration > t_k + self.dt_s:
+                continue
+            peak = self._peak_torque(trajectory)
+            if peak <= PLAN_TORQUE_SHARE:
+                best = (peak, trajectory, effort)
+                break
+            if peak <= best[0]:
+                best = (peak, trajectory, effort)
+        if best[1] is None:
+            return False
+        self._trajectory, self._t_start = best[1], time_s
+        self.intercept = (t_k, p_k.copy(), v_k.copy())
+        self.effort, self.replans = best[2], self.replans + 1
+        return True
+
+    def _peak_torque(self, trajectory) -> float:
+        """The plan's largest inverse-dynamics torque as a share of a joint's limit, at the
+        instants its accelerations peak (the ends of every joint's jerk phases: Ruckig's
+        accelerations are piecewise linear) and at ``PLAN_SAMPLES`` instants along it."""
+        duration, tau_max, robot = trajectory.duration, self.robot.tau_max, self.robot
+        times = {round(duration * j / PLAN_SAMPLES, 4) for j in range(PLAN_SAMPLES + 1)}
+        for profile in trajectory.profiles[0]:
+            t = profile.brake.duration
+            for phase in profile.t:
+                t += phase
+                times.add(round(min(t, duration), 4))
+        peak = 0.0
+        for t in times:
+            q, qd, qdd = trajectory.at_time(t)[:3]
+            tau = robot.inverse_dynamics(np.array(q), np.array(qd), np.array(qdd))
+            peak = max(peak, float(np.max(np.abs(tau) / tau_max)))
+        return peak
+
+    def _start_acceleration(self, q, qd, qdd) -> np.ndarray:
+        """The acceleration a plan starts from: the last plan's, scaled down where the arm's
+        measured state would need more than ``PLAN_TORQUE_SHARE`` of a torque limit for it
+        (the plan's start is then within the limits too)."""
+        zero = np.zeros(self.robot.nq)
+        bias = self.robot.inverse_dynamics(q, qd, zero)
+        inertial = self.robot.inverse_dynamics(q, zero, qdd) - self.robot.gravity(q)
+        limit = PLAN_TORQUE_SHARE * self.robot.tau_max
+        scale = 1.0
+        for h, m, lim in zip(bias.tolist(), inertial.tolist(), limit.tolist(), strict=True):
+            if abs(h + m) > lim:
+                room = max(lim - abs(h), 0.0)
+                scale = min(scale, room / abs(m) if m else 0.0)
+        return scale * qdd
+
+    # --- the cycle -----------------------------------------------------------------------
+
+    def _step(self, time_s, ball, q, qd):
+        return super()._step(time_s, self._ball(time_s, ball), q, qd)
+
+    def _mapping_cycle(self, time_s, ball, q, qd):
+        """This cycle's reference on the plan, re-chosen and re-planned from the measured
+        joints: (q_d, q̇_d, τ_d, s, time to the catch), or None where it gave up. ``s`` is
+        the time past the planned catch [s] (≥ 0: caught), with the ball in the cage."""
+        due = None if self.intercept is None else self.intercept[0]
+        if due is None or due - time_s >= MIN_LEAD_S or time_s > due + self.dt_s:
+            # Re-chosen and re-planned, except in the plan's last moments (no intercept is
+            # sooner than MIN_LEAD_S) or once it is due and the ball not in the hand.
+            q_m, qd_m = self._measured(q, qd)
+            state = (q_m, qd_m, self._start_acceleration(q_m, qd_m, self._sample(time_s)[2]))
+            self._replan(time_s, ball, state)
+        if self.candidates or (self.intercept is not None and self.intercept[0] >= time_s):
+            self._t_seen_reach = time_s  # something in reach, or a plan still due
+        elif self._t_seen_reach is None:
+            self._t_seen_reach = time_s
+        elif time_s - self._t_seen_reach > self.config.lost_ball_s:
+            self._fail(q, qd, "intercept: the predicted flight no longer passes within reach")
+            return None
+        q_d, qd_d, qdd_d = ref = self._sample(time_s)
+        self._qdd_des = qdd_d
+        # The catch: the planned time has come with the ball, as seen, in the hand's cage.
+        s = time_s - self.intercept[0]
+        if s >= 0.0 and np.linalg.norm(ball.p - self.robot.catch_position(q)) > CAGE_M:
+            s = -self.dt_s  # due, but the ball is not there: on to a new intercept
+        tau_d = self.robot.inverse_dynamics(*ref)
+        return q_d, qd_d, tau_d, s, self.intercept[0] - time_s
+
+
+class InterceptOracle(InterceptController):
+    """``intercept-oracle``: :class:`InterceptController` fed the throw's true flight
+    (:meth:`observe_flight`) instead of the ball state it is given: the true state now, the
+    true flight ahead (its real ball, spin, gust and deflection included). It starts when
+    the cameras first have the ball, as the intercept does. An analysis controller: the
+    upper bound of predict-then-plan on this arm, not one a robot can run."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        self._truth: FlightStates | None = None
+        super().__init__(*args, **kwargs)
+
+    def observe_flight(self, flight: FlightStates) -> None:
+        """The throw's true flight, sampled on a regular grid (the evaluation gives it after
+        ``reset()``, :func:`catchmap.evaluation.episode.simulate`)."""
+        self._truth = flight
+
+    def reset(self) -> None:
+        """Back to waiting; the last throw's true flight is forgotten."""
+        super().reset()
+        self._truth = None
+
+    def _start(self, time_s, ball, q, qd) -> None:
+        if self._truth is None or len(self._truth.t_s) < 2:
+            self._fail(q, qd, "intercept-oracle: no true flight was given")
+            return
+        super()._start(time_s, ball, q, qd)
+
+    def _ball(self, time_s: float, ball: BallState | None) -> BallState | None:
+        """Once the cameras have the ball: its true state now (within the true flight's
+        span; after it, the ball as given)."""
+        truth = self._truth
+        if ball is None or not ball.valid or truth is None or len(truth.t_s) < 2:
+            return ball
+        if not float(truth.t_s[0]) <= time_s <= float(truth.t_s[-1]):
+            return ball
+        k, truth = self._index(time_s), self._truth
+        return BallState(time_s, truth.p[k], truth.v[k], truth.a[k])
+
+    def _index(self, time_s: float) -> int:
+        """The true flight's sample at ``time_s`` (the nearest)."""
+        t = self._truth.t_s
+        k = round((time_s - float(t[0])) / float(t[1] - t[0]))
+        return min(max(k, 0), len(t) - 1)
+
+    def _flight_ahead(self, time_s: float, ball: BallState):
+        """The true flight ahead, on the prediction's grid."""
+        truth, k = self._truth, self._index(time_s)
+        step = max(round(PREDICT_STEP_S / float(truth.t_s[1] - truth.t_s[0])), 1)
+        rows = slice(k, k + step * (self.predictor.n + 1), step)
+        return truth.t_s[rows], truth.p[rows], truth.v[rows]
