@@ -61,6 +61,7 @@ from catchmap.control.direct import ControllerConfig
 from catchmap.control.predictive import PredictiveController
 from catchmap.control.types import BallState
 from catchmap.errors import InvalidParameter
+from catchmap.mapping.fast import BatchDynamics
 from catchmap.mapping.learned import LearnedMapping
 from catchmap.mapping.mapping import Mapping
 
@@ -72,14 +73,16 @@ PREDICT_STEP_S = 4e-3
 # from) a plan tries, least first; each plan is checked by inverse dynamics.
 EFFORTS = (0.2, 0.3, 0.45, 0.6, 0.8, 1.0)
 # A plan's inverse-dynamics torque stays within this share of the limits where its
-# accelerations peak and at PLAN_SAMPLES instants along it: the rest is the servo's. Where no
+# accelerations peak and at PLAN_SAMPLES instants along it (2% for the instants between:
+# seen 2.6% more there). 0.9 (10% for the servo's feedback) left almost every plan late on
+# paper throws: a velocity-matched catch on this arm needs all of J2's torque (the direct
+# mapping's peaks reach 1.0 too). Where no
 # plan does, the on-time one of the least torque is taken if it is within the limits.
-PLAN_TORQUE_SHARE = 0.9
+PLAN_TORQUE_SHARE = 0.98
 PLAN_SAMPLES = 8
-# Where no plan is within PLAN_TORQUE_SHARE, the on-time one of the least torque is taken if
-# it is within this share: the limits, less 3% for the instants between the checks (seen:
-# 2.6% more between them).
-FALLBACK_TORQUE_SHARE = 0.97
+# At most this many instants of a plan are checked (its joints' jerk phases end at up to
+# 7 each, and PLAN_SAMPLES + 1 more).
+PEAK_INSTANTS = 40
 # The relative speed at the catch the hand holds [m/s]: a first contact slower than this is
 # what the judge calls velocity-matched (catchmap.evaluation.monitor.IMPACT_SPEED_MPS, the
 # same number: a test); faster ones are impacts the fingers must cage. A candidate whose
@@ -95,6 +98,12 @@ PALM_ANGLE_RAD = math.radians(95.0)
 CAGE_M = 0.05
 # Joint velocities are central differences of the closed-form reach over this [s].
 RATE_STEP_S = 1e-4
+# A re-plan starts from the plan's own state while the arm is this near it [rad].
+REPLAN_FROM_PLAN_RAD = -1.0
+# The intercept is re-chosen and re-planned this often [s] (0: every cycle).
+REPLAN_S = 0.0
+# How many candidates, best first, a re-plan tries to plan for.
+TRIES = 30
 # Where along the follow-through's line (shares of its length) its room is checked.
 FOLLOW_POINTS = (0.0, 0.25, 0.5, 0.75, 1.0)
 # Candidates sooner than this are not planned for [s].
@@ -206,6 +215,8 @@ class InterceptController(PredictiveController):
             controller's, hand included.
         ball: the ball model the flight is predicted with.
         hold_speed_mps: the relative speed at the catch the hand is taken to hold [m/s].
+        replan_s: re-choose and re-plan at most this often [s] (0: every cycle); between,
+            the arm follows the plan, a function of time.
 
     Attributes (for inspection): ``intercept`` (the chosen (t [s], p [m], v [m/s]) or
     None), ``effort``, ``replans``, ``candidates`` (how many were reachable last cycle).
@@ -218,16 +229,24 @@ class InterceptController(PredictiveController):
         config: ControllerConfig | None = None,
         ball: BallParams = DEFAULT_BALL,
         hold_speed_mps: float = HOLD_SPEED_MPS,
+        replan_s: float = REPLAN_S,
         q_ready: np.ndarray = Q_READY,
         dt_s: float = 1e-3,
     ) -> None:
         super().__init__(
-            robot, learned, config or ControllerConfig(), ball=ball, q_ready=q_ready, dt_s=dt_s
+            robot,
+            learned,
+            config or ControllerConfig(),
+            replan_s=replan_s,
+            ball=ball,
+            q_ready=q_ready,
+            dt_s=dt_s,
         )
         if not (math.isfinite(hold_speed_mps) and hold_speed_mps >= 0.0):
             raise InvalidParameter(f"hold_speed_mps must be a speed >= 0, got {hold_speed_mps}")
         self.hold_speed_mps = float(hold_speed_mps)
         self.reach = ElbowReach(self.mapping)
+        self._dynamics = BatchDynamics(robot, PEAK_INSTANTS)
         self.predictor = FlightPredictor(ball, round(HORIZON_S / PREDICT_STEP_S), PREDICT_STEP_S)
         self._speed_limit = CATCH_SPEED_SHARE * robot.qd_max[self.reach.mapped]
         cfg = self.config
@@ -309,6 +328,17 @@ class InterceptController(PredictiveController):
     # --- the plan ------------------------------------------------------------------------
 
     def _start(self, time_s, ball, q, qd) -> None:
+        n = self.robot.nq
+        if getattr(self, "_otg", None) is None:
+            self._ruckig()
+        ball = self._ball(time_s, ball)
+        if not self._replan(time_s, ball, (*self._measured(q, qd), np.zeros(n))):
+            return  # nothing reachable on this flight yet: wait, and look again
+        self.t0_s = self._t_ball = time_s
+        self.phase = "track"
+
+    def _ruckig(self) -> None:
+        """Ruckig's objects, built once (and again in a copy, which has none)."""
         import ruckig
 
         n = self.robot.nq
@@ -318,11 +348,17 @@ class InterceptController(PredictiveController):
         self._ok = (ruckig.Result.Working, ruckig.Result.Finished)
         inp.max_velocity, inp.max_jerk = self._limits
         inp.target_acceleration = [0.0] * n
-        ball = self._ball(time_s, ball)
-        if not self._replan(time_s, ball, (*self._measured(q, qd), np.zeros(n))):
-            return  # nothing reachable on this flight yet: wait, and look again
-        self.t0_s = self._t_ball = time_s
-        self.phase = "track"
+
+    def __getstate__(self) -> dict:
+        """As :class:`PredictiveController`'s, less the compiled dynamics (built again)."""
+        state = super().__getstate__()
+        state.pop("_dynamics", None)
+        state["_otg"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        super().__setstate__(state)
+        self._dynamics = BatchDynamics(self.robot, PEAK_INSTANTS)
 
     def _replan(self, time_s, ball, state) -> bool:
         """Choose the intercept on the flight predicted from ``ball`` and plan to it from
@@ -340,7 +376,7 @@ class InterceptController(PredictiveController):
         inp.max_acceleration = list(self._acc_full)
         inp.minimum_duration = None
         margins = [c[0] - time_s - self._fastest(c[3], c[4]) for c in candidates]
-        if max(margins) < 0.0 and not self._on_time(time_s):
+        if max(margins) < 0.0 and not self._on_time(time_s, candidates):
             # Late with every closest velocity match: with the least one the hand holds?
             for k, (t_k, p_k, v_k, q_k, _, _, held) in enumerate(candidates):
                 margin_held = t_k - time_s - self._fastest(q_k, held)
@@ -355,11 +391,11 @@ class InterceptController(PredictiveController):
                 ranked += HYSTERESIS_S  # the current choice, unless clearly beaten
             late = ranked < MARGIN_S
             keys.append((late, 0 if late else round(share / SPEED_STEP), -ranked))
-        for k in sorted(range(len(keys)), key=keys.__getitem__)[:3]:
+        for k in sorted(range(len(keys)), key=keys.__getitem__)[:TRIES]:
             margin = margins[k]
             if not math.isfinite(margin):
                 break
-            if margin < 0.0 and self._on_time(time_s):
+            if margin < 0.0 and self._on_time(time_s, candidates):
                 return True  # the plan under way still arrives on time: better than late
             if self._plan_to(time_s, candidates[k], on_time=margin >= 0.0):
                 return True
@@ -373,25 +409,33 @@ class InterceptController(PredictiveController):
         trajectory, status = self._calculate(inp)
         return trajectory.duration if status in self._ok else math.inf
 
-    def _on_time(self, time_s: float) -> bool:
-        """Whether the plan under way is still due at its intercept, not after it."""
+    def _on_time(self, time_s: float, candidates) -> bool:
+        """Whether the plan under way is still due at its intercept, not after it, and the
+        flight predicted now still passes there (within ``CAGE_M``; ``candidates``: the
+        intercepts on it): a plan is not kept for a ball that no longer comes."""
         if self._trajectory is None or self.intercept is None:
             return False
+        t_int, p_int = self.intercept[0], self.intercept[1]
         end = self._t_start + self._trajectory.duration
-        return time_s < self.intercept[0] and end <= self.intercept[0] + self.dt_s
+        if not (time_s < t_int and end <= t_int + self.dt_s):
+            return False
+        nearest = min(candidates, key=lambda c: abs(c[0] - t_int))
+        return (
+            abs(nearest[0] - t_int) <= PREDICT_STEP_S
+            and float(np.linalg.norm(nearest[1] - p_int)) <= CAGE_M
+        )
 
     def _plan_to(self, time_s, candidate, on_time: bool) -> bool:
         """Plan to ``candidate``: on time, with the least effort that arrives at its time
-        with its inverse dynamics within ``PLAN_TORQUE_SHARE`` of the torque limits (or,
-        failing that, the on-time plan of the least torque, if it is within
-        ``FALLBACK_TORQUE_SHARE``); late, as soon as it can within them. Returns whether
-        it planned."""
+        with its inverse dynamics within ``PLAN_TORQUE_SHARE`` of the torque limits; late,
+        as soon as it can within them. Returns whether it planned."""
         t_k, p_k, v_k, q_k, qd_k = candidate[:5]
         inp = self._inp
         inp.target_position, inp.target_velocity = list(q_k), list(qd_k)
         inp.minimum_duration = t_k - time_s if on_time else None
+        # Never below the last plan's effort: a plan continued, not a run-up begun again.
         efforts = EFFORTS if on_time else EFFORTS[::-1]
-        best = (FALLBACK_TORQUE_SHARE, None, 0.0)  # (peak share, trajectory, effort)
+        best = None
         for effort in efforts:
             inp.max_acceleration = list(effort * self._acc_full)
             trajectory, status = self._calculate(inp)
@@ -399,36 +443,46 @@ class InterceptController(PredictiveController):
                 continue
             if on_time and time_s + trajectory.duration > t_k + self.dt_s:
                 continue
-            peak = self._peak_torque(trajectory)
-            if peak <= PLAN_TORQUE_SHARE:
-                best = (peak, trajectory, effort)
+            if self._peak_torque(trajectory) <= PLAN_TORQUE_SHARE:
+                best = (trajectory, effort)
                 break
-            if peak <= best[0]:
-                best = (peak, trajectory, effort)
-        if best[1] is None:
+        if best is None:
             return False
-        self._trajectory, self._t_start = best[1], time_s
+        self._trajectory, self._t_start = best[0], time_s
         self.intercept = (t_k, p_k.copy(), v_k.copy())
-        self.effort, self.replans = best[2], self.replans + 1
+        self.effort, self.replans = best[1], self.replans + 1
         return True
 
     def _peak_torque(self, trajectory) -> float:
         """The plan's largest inverse-dynamics torque as a share of a joint's limit, at the
         instants its accelerations peak (the ends of every joint's jerk phases: Ruckig's
-        accelerations are piecewise linear) and at ``PLAN_SAMPLES`` instants along it."""
-        duration, tau_max, robot = trajectory.duration, self.robot.tau_max, self.robot
+        accelerations are piecewise linear) and at ``PLAN_SAMPLES`` instants along it,
+        evaluated together in one compiled call (:class:`BatchDynamics`)."""
+        duration, batch = trajectory.duration, self._dynamics
         times = {round(duration * j / PLAN_SAMPLES, 4) for j in range(PLAN_SAMPLES + 1)}
         for profile in trajectory.profiles[0]:
             t = profile.brake.duration
             for phase in profile.t:
                 t += phase
                 times.add(round(min(t, duration), 4))
-        peak = 0.0
-        for t in times:
-            q, qd, qdd = trajectory.at_time(t)[:3]
-            tau = robot.inverse_dynamics(np.array(q), np.array(qd), np.array(qdd))
-            peak = max(peak, float(np.max(np.abs(tau) / tau_max)))
-        return peak
+        rows = sorted(times)[: batch.n]
+        for k, t in enumerate(rows):
+            batch.q[k], batch.qd[k], batch.qdd[k] = trajectory.at_time(t)[:3]
+        batch.q[len(rows) :], batch.qd[len(rows) :] = batch.q[0], batch.qd[0]
+        batch.qdd[len(rows) :] = batch.qdd[0]
+        return float(np.max(np.abs(batch()) / self.robot.tau_max))
+
+    def _plan_start(self, time_s, q, qd):
+        """Where a re-plan starts: the plan's own state now while the arm tracks it within
+        ``REPLAN_FROM_PLAN_RAD`` (a plan continued, not restarted every cycle: restarted
+        from the measured joints, each cycle's plan begins a run-up the next one begins
+        again), else the measured joints with the plan's acceleration (within the torque
+        limits there)."""
+        q_ref, qd_ref, qdd_ref = self._sample(time_s)
+        if np.max(np.abs(q_ref - q)) <= REPLAN_FROM_PLAN_RAD:
+            return q_ref, qd_ref, qdd_ref
+        q_m, qd_m = self._measured(q, qd)
+        return q_m, qd_m, self._start_acceleration(q_m, qd_m, qdd_ref)
 
     def _start_acceleration(self, q, qd, qdd) -> np.ndarray:
         """The acceleration a plan starts from: the last plan's, scaled down where the arm's
@@ -455,12 +509,11 @@ class InterceptController(PredictiveController):
         joints: (q_d, q̇_d, τ_d, s, time to the catch), or None where it gave up. ``s`` is
         the time past the planned catch [s] (≥ 0: caught), with the ball in the cage."""
         due = None if self.intercept is None else self.intercept[0]
-        if due is None or due - time_s >= MIN_LEAD_S or time_s > due + self.dt_s:
+        replan = time_s - self._t_plan >= self.replan_s - 1e-9
+        if replan and (due is None or due - time_s >= MIN_LEAD_S or time_s > due + self.dt_s):
             # Re-chosen and re-planned, except in the plan's last moments (no intercept is
             # sooner than MIN_LEAD_S) or once it is due and the ball not in the hand.
-            q_m, qd_m = self._measured(q, qd)
-            state = (q_m, qd_m, self._start_acceleration(q_m, qd_m, self._sample(time_s)[2]))
-            self._replan(time_s, ball, state)
+            self._replan(time_s, ball, self._plan_start(time_s, q, qd))
         if self.candidates or (self.intercept is not None and self.intercept[0] >= time_s):
             self._t_seen_reach = time_s  # something in reach, or a plan still due
         elif self._t_seen_reach is None:

@@ -112,3 +112,38 @@ class FastTrace:
         self.args[0][:], self.args[1][:], self.args[2][:], self.args[3][:] = r, rd, rdd, q_warm
         self._trace.trigger()
         return float(self._residual[0])
+
+
+class BatchDynamics:
+    """The arm's inverse dynamics at ``n`` states in one compiled call (CasADi's RNEA of
+    :mod:`catchmap.arm.symbolic`, mapped over ``n``): fill ``q``, ``qd``, ``qdd`` (shape
+    (n, m), a state a row), call, read ``tau`` [N m], shape (n, m). Without a C compiler
+    it runs in CasADi's virtual machine.
+
+    Args:
+        robot: the arm (its Pinocchio model, armature included).
+        n: the states a call evaluates.
+    """
+
+    def __init__(self, robot, n: int, use_compiler: bool = True) -> None:
+        from catchmap.arm.symbolic import rnea
+
+        m = robot.nq
+        q, qd, qdd = (ca.SX.sym(name, m) for name in ("q", "qd", "qdd"))
+        one = ca.Function("catchmap_rnea", [q, qd, qdd], [rnea(robot.model, q, qd, qdd)])
+        batch = one.map(int(n))
+        inputs = batch.mx_in()
+        many = ca.Function(f"catchmap_rnea_{int(n)}", inputs, batch.call(inputs))
+        # CasADi's matrices are column-major (m, n): a state a column is a row here.
+        self.q, self.qd, self.qdd, self.tau = (np.zeros((int(n), m)) for _ in range(4))
+        self._call = _Compiled(many, [self.q, self.qd, self.qdd], [self.tau], use_compiler)
+        self.compiled = self._call.compiled
+        self.n = int(n)
+
+    def __getstate__(self) -> dict:
+        raise TypeError("BatchDynamics holds compiled code: build one in each process")
+
+    def __call__(self) -> np.ndarray:
+        """τ at the states filled in: ``tau``."""
+        self._call.trigger()
+        return self.tau
