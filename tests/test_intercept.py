@@ -18,7 +18,6 @@ from catchmap.ball.params import DEFAULT_BALL
 from catchmap.ball.scenarios import generate_throws
 from catchmap.ball.throw import Deflection, Throw
 from catchmap.control.intercept import (
-    HOLD_SPEED_MPS,
     HORIZON_S,
     PREDICT_STEP_S,
     InterceptController,
@@ -231,12 +230,6 @@ def test_every_controller_has_the_direct_controllers_hand():
             assert getattr(config, setting) == getattr(direct, setting), (name, setting)
 
 
-def test_the_held_speed_is_the_judges_velocity_matched_speed():
-    from catchmap.evaluation.monitor import IMPACT_SPEED_MPS
-
-    assert HOLD_SPEED_MPS == IMPACT_SPEED_MPS
-
-
 def _assert_safe(command):
     assert np.all(np.isfinite(command.tau)) and np.all(np.isfinite(command.q_fingers))
     assert np.all(np.abs(command.tau) <= ROBOT.tau_max + 1e-9)
@@ -305,6 +298,9 @@ def test_step_never_raises_on_garbage():
         assert controller.phase == "track", controller.failure
         time_s = states.t_s[5]
         _assert_safe(controller.step(time_s, garbage, JointState(*_last_reference(tracking))))
+        # A garbage ball is no measurement, not a fault: nothing raised inside (the guard
+        # would turn a raise into a finite "fault" command, which _assert_safe accepts).
+        assert controller.phase == "track" and "raised" not in controller.failure
         _assert_safe(controller.step(time_s + 1e-3, _ball(states, 6), broken))
         _assert_safe(controller.step(time_s + 2e-3, garbage, broken))
 
@@ -312,3 +308,25 @@ def test_step_never_raises_on_garbage():
 def _last_reference(out):
     command = out[-1][0]
     return command.q_des, command.qd_des
+
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from test_safety import episodes  # noqa: E402  (the direct controller's fuzzing strategies)
+
+FUZZED = {cls: cls(ROBOT, LEARNED) for cls in (InterceptController, InterceptOracle)}
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(episodes(), st.booleans())
+def test_intercept_step_never_raises_and_commands_stay_finite_and_within_limits(episode, oracle):
+    """Fuzzed balls and joints (test_safety's episodes): finite commands within the limits,
+    and no exception inside (a guarded raise would read "raised" in the failure)."""
+    controller = FUZZED[InterceptOracle if oracle else InterceptController]
+    controller.reset()
+    if oracle:
+        controller.observe_flight(flight_states(THROWS[0]))
+    for k, ball, joints in episode:
+        _assert_safe(controller.step(k * 1e-3, ball, joints))
+        assert "raised" not in controller.failure, controller.failure

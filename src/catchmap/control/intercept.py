@@ -17,7 +17,7 @@ Every cycle, from the ball state it is given:
    ``J⁻¹ v`` scaled down uniformly as far as the speed limits ask (a velocity match as far
    as the arm can; where that is late, the least match the hand holds, if sooner). It is
    kept where the pose is inside the limits, the relative speed left is at most the
-   speed the hand holds (``HOLD_SPEED_MPS`` by default), the ball does not come at the
+   speed the hand holds (``HOLD_SPEED_MPS``, tuned), the ball does not come at the
    back of the palm (within ``PALM_ANGLE_RAD`` of the palm's normal reversed: with J3
    held the pose fixes the palm; the direct mapping's catches come at 87–88°), and
    the follow-through has room (its line to rest stays
@@ -83,11 +83,13 @@ PLAN_SAMPLES = 8
 # At most this many instants of a plan are checked (its joints' jerk phases end at up to
 # 7 each, and PLAN_SAMPLES + 1 more).
 PEAK_INSTANTS = 40
-# The relative speed at the catch the hand holds [m/s]: a first contact slower than this is
-# what the judge calls velocity-matched (catchmap.evaluation.monitor.IMPACT_SPEED_MPS, the
-# same number: a test); faster ones are impacts the fingers must cage. A candidate whose
-# velocity match, scaled to the speed limits, leaves more is not taken.
-HOLD_SPEED_MPS = 1.5
+# The relative speed at the catch the hand is taken to hold [m/s]: a candidate whose
+# velocity match, scaled to the speed limits, leaves more is not taken. Tuned by
+# scripts/tune_intercept.py (paper, late and deflect throws, 20 each; 2026-12-18): on
+# training seed 1001, 1.5 -> 0.533 caught, 3 -> 0.683, 5 -> 0.667, 8 -> 0.617; on
+# validation seed 2001, 3 and 5 tie at 0.633, and the lower is kept. (The judge calls a
+# first contact under 1.5 m/s velocity-matched; faster ones are impacts the fingers cage.)
+HOLD_SPEED_MPS = 3.0
 # Joint speeds of a catch state stay under this share of the limits (the shield's room).
 CATCH_SPEED_SHARE = 0.95
 # The ball's velocity is within this of the palm's normal, reversed [rad]: not at the back

@@ -281,20 +281,22 @@ class PredictiveController(CatchController):
 
     def _calculate(self, inp):
         """Ruckig's trajectory for ``inp`` and its status; a failed one (Ruckig raises on
-        some inputs, e.g. a joint a hair's breadth from its target) is retried once with
-        the state rounded to 1e-6."""
+        some inputs, e.g. a joint a hair's breadth from its target; its Python binding
+        raises ValueError for a status code its enum lacks, -101, found by fuzzing) is
+        retried once with the state rounded to 1e-6, then has status None."""
         import ruckig
 
+        failed = (ruckig.RuckigError, ValueError)
         trajectory = self._new_trajectory()
         try:
             return trajectory, self._otg.calculate(inp, trajectory)
-        except ruckig.RuckigError:
+        except failed:
             pass
         for name in ("current_position", "current_velocity", "current_acceleration"):
             setattr(inp, name, [round(x, 6) for x in getattr(inp, name)])
         try:
             return trajectory, self._otg.calculate(inp, trajectory)
-        except ruckig.RuckigError:
+        except failed:
             return trajectory, None
 
     def _catch_state(self, crossing: Crossing):
