@@ -1,6 +1,6 @@
 """Success of the direct controller against the hand's closing lead, on held-out throws.
 
-How ``ControllerConfig.close_lead_s`` was chosen (README, "A later hand"): each family's
+How ``ControllerConfig.close_lead_s`` was chosen (docs/catching.md, "A later hand"): each family's
 throws of one seed (not the benchmark card's 4242), stereo vision at 1 kHz, strict catch,
 the direct controller with each lead; prints caught / n and the misses per family and lead.
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The rivals' benchmark card and curves (README, "Rivals on the same throws"): every family
+# The rivals' benchmark card and curves (docs/rivals.md): every family
 # through every controller, and success against camera rate, latency and the distance a
 # ball is first seen at; stereo vision, strict catch. Each command streams its throws to
 # OUT/<study>/<point>/<controller>.jsonl, so a rerun of this script continues where it

@@ -1,4 +1,4 @@
-"""The README's tables from the JSON files of scripts/world_study.sh.
+"""The docs' tables (docs/world.md) from the JSON files of scripts/world_study.sh.
 
 Run: python scripts/world_table.py [study]
 """

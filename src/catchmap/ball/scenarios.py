@@ -87,7 +87,7 @@ class Scenario:
             raise InvalidParameter("scenario mismatch spreads must lie in [0, 1)")
 
 
-# The families of `catchmap eval --scenario NAME` (README, "Flight families").
+# The families of `catchmap eval --scenario NAME` (docs/world.md, "Flight families").
 SCENARIOS: dict[str, Scenario] = {
     "paper": Scenario(),
     "wide": Scenario(

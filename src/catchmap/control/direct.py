@@ -61,7 +61,7 @@ class ControllerConfig:
             out a few ms long, and fingers that close late leave the ball loose in the palm
             (dropped from a palm-down hand once the arm rests). 15 ms is the middle of the
             range that caught best on held-out throws (10–20 ms; from 25 ms the fingers
-            close before the ball is in): see the README, "A later hand".
+            close before the ball is in): see docs/catching.md, "A later hand".
         follow_decel: deceleration of the hand along the ball's line after the catch
             [m/s²]: the hand travels on with the ball and slows it, rather than letting the
             elbow's centripetal motion fling it out of the palm.

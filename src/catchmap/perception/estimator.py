@@ -37,7 +37,7 @@ class EstimatorConfig:
             cameras' baseline (12.7 mm) and so the depth velocity's: told each
             measurement's covariance, 0.3 confirmed 3 ms later and caught 4 of 40 held-out
             `late` throws against 8 before; 0.45 gives them their old timing back (a throw
-            seen from its release is confirmed sooner than before: README, "What a
+            seen from its release is confirmed sooner than before: docs/world.md, "What a
             measurement says about itself"). gate: Mahalanobis² bound for a measurement (3 dof).
         lost_after_s: without a measurement for this long the track is dropped [s].
         max_predict_s: the furthest ahead of its state the filter answers [s].
