@@ -85,7 +85,10 @@ def test_step_never_raises_and_commands_stay_finite_and_within_limits(episode):
 
 
 def test_the_property_test_ran_ten_thousand_cycles():
-    # Runs after the property test (file order): its examples drove this many cycles.
+    """Its examples drove this many cycles: counted where the property test ran before
+    (the file's order), else by running it here (run alone, or in another order)."""
+    if CYCLES["n"] == 0:
+        test_step_never_raises_and_commands_stay_finite_and_within_limits()
     assert CYCLES["n"] >= 10_000, CYCLES["n"]
 
 
