@@ -44,5 +44,6 @@ nav:
       - Reports: reports.md
   - Safety: safety.md
   - Campaigns on Ray: ray.md
+  - Experiments and studies: experiments.md
   - Internals: internals.md
   - API: api.md

@@ -50,7 +50,7 @@ PROFILES: dict[str, ArmProfile] = {
     # velocity-matched catches of 8-10 m/s balls.
     # Speed: the joint speed a catch requires is J_F^-1 v_ball at the crossing of the
     # catching surface, whatever the mapping's free terms are (DESIGN §1). Over 2000 seeded
-    # throws of the paper scenario (`python scripts/derive_highspeed_profile.py`) its
+    # throws of the paper scenario (`python scripts/experiments/derive_highspeed_profile.py`) its
     # maximum is (9.14, 17.02, -, 33.37) rad/s for (J1, J2, J3, J4) (median 3.1, 11.4, -,
     # 27.6; J3 is held at 0 by the mapping). The limit is that maximum times 1.3, for the
     # approach before the catch, rounded up; J3 gets J2's.

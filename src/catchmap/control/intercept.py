@@ -85,7 +85,7 @@ PLAN_SAMPLES = 8
 PEAK_INSTANTS = 40
 # The relative speed at the catch the hand is taken to hold [m/s]: a candidate whose
 # velocity match, scaled to the speed limits, leaves more is not taken. Tuned by
-# scripts/tune_intercept.py (paper, late and deflect throws, 20 each; 2026-12-18): on
+# scripts/experiments/tune_intercept.py (paper, late and deflect throws, 20 each; 2026-12-18): on
 # training seed 1001, 1.5 -> 0.533 caught, 3 -> 0.683, 5 -> 0.667, 8 -> 0.617; on
 # validation seed 2001, 3 and 5 tie at 0.633, and the lower is kept. (The judge calls a
 # first contact under 1.5 m/s velocity-matched; faster ones are impacts the fingers cage.)

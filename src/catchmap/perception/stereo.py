@@ -52,7 +52,8 @@ class VisionConfig:
             measurement carries the covariance it gives through the triangulation (0: none,
             the estimator's isotropic ``meas_sigma_m`` instead). Measured at the default
             cameras: 0.08-0.10 px against the true projection, 0.088 from the triangulation
-            residuals (``scripts/calibrate_centroid.py``); recalibrate for other cameras.
+            residuals (``scripts/experiments/calibrate_centroid.py``); recalibrate for other
+            cameras.
     """
 
     width: int = 128

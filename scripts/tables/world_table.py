@@ -1,6 +1,6 @@
-"""The docs' tables (docs/world.md) from the JSON files of scripts/world_study.sh.
+"""The docs' tables (docs/world.md) from the JSON files of scripts/studies/world_study.sh.
 
-Run: python scripts/world_table.py [study]
+Run: python scripts/tables/world_table.py [study]
 """
 
 import json

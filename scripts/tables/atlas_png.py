@@ -2,11 +2,12 @@
 (rows), every throw at the distance from the shoulder where the ball was first seen and the
 time it then had left to the catching surface, coloured by catchable × caught (issue 14).
 
-    python scripts/atlas_png.py rivals/card.json --controllers direct,predictive \
+    python scripts/tables/atlas_png.py rivals/card.json --controllers direct,predictive \
         --out docs/atlas.png
 
-The card is the ``--json`` of ``catchmap compare --families ...`` (``scripts/rivals_card.sh``);
-the throws are generated again from its seed, as the HTML report does.
+The card is the ``--json`` of ``catchmap compare --families ...``
+(``scripts/studies/rivals_card.sh``); the throws are generated again from its seed, as the
+HTML report does.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ position is known, as in a lab), and, from the cameras alone, the triangulation 
 with two cameras four image coordinates fix three, so E[rms²] = σ²/4 and σ = 2 √mean(rms²).
 Also the bias of stamping a frame at its end rather than mid-exposure.
 
-Run: python scripts/calibrate_centroid.py [--n 6] [--seed 5] [--fps 1000]
+Run: python scripts/experiments/calibrate_centroid.py [--n 6] [--seed 5] [--fps 1000]
 """
 
 import argparse

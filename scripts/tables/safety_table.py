@@ -1,8 +1,8 @@
-"""Tally a safety campaign (scripts/safety_campaign.sh): per family and in all, the throws,
+"""Tally a safety campaign (scripts/studies/safety_campaign.sh): per family and in all, the throws,
 the catches, the throws that raised, the controller's faults and declines, and the
 joint-limit margins (any throw beyond a limit counted).
 
-Run: python scripts/safety_table.py safety/*.json (or the .jsonl streams of a campaign
+Run: python scripts/tables/safety_table.py safety/*.json (or the .jsonl streams of a campaign
 still running)
 """
 

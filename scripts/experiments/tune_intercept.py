@@ -8,7 +8,7 @@ value tried and every rate is printed, and written to ``--json``. The direct map
 its own offline budget (learning α*, the hand's lead screened on held-out throws); this is
 the rival's.
 
-    python scripts/tune_intercept.py --n 20 --json tune-intercept.json
+    python scripts/experiments/tune_intercept.py --n 20 --json tune-intercept.json
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ coefficients α themselves (no start correction). The correction is then
 ``α = α* + H⁻¹Cᵀ(C H⁻¹ Cᵀ)⁻¹(d − Cα*)`` over all joints at once (C: start continuity).
 Each family's throws run with the Euclidean correction and with this one.
 
-    python scripts/start_metric.py --families late,mocap --n 50 --vision ideal
+    python scripts/experiments/start_metric.py --families late,mocap --n 50 --vision ideal
 
 Measured (2026-12-14, ideal vision, seed 21, on-palm rule not yet in): `late` 31 of 50
 caught with the Euclidean correction, 16 with the metric one (declines 18 -> 31); the real

@@ -4,7 +4,7 @@ How ``ControllerConfig.close_lead_s`` was chosen (docs/catching.md, "A later han
 throws of one seed (not the benchmark card's 4242), stereo vision at 1 kHz, strict catch,
 the direct controller with each lead; prints caught / n and the misses per family and lead.
 
-Run: python scripts/close_lead_screen.py --leads 0,0.01,0.015,0.02,0.025,0.03 \
+Run: python scripts/experiments/close_lead_screen.py --leads 0,0.01,0.015,0.02,0.025,0.03 \
          --families paper,gust,deflect,lob,wide --n 40 --seed 777 [--workers 2]
 """
 

@@ -1,6 +1,6 @@
 """Catching success against pixel noise and against vision latency (stereo vision).
 
-Run: python scripts/vision_sweep.py [--n N] [--workers W]
+Run: python scripts/experiments/vision_sweep.py [--n N] [--workers W]
 """
 
 import argparse

@@ -2,7 +2,7 @@
 
 At the catch the mapping equals inverse kinematics, so the joint velocity there is
 J_F^-1 v_ball whatever the free terms are (DESIGN §1). This prints its percentiles over
-seeded throws of the paper scenario. Run: python scripts/derive_highspeed_profile.py
+seeded throws of the paper scenario. Run: python scripts/experiments/derive_highspeed_profile.py
 """
 
 import numpy as np

@@ -6,7 +6,7 @@
 # stopped (--resume) and a finished study is only re-tabled and re-plotted.
 # The curves leave out direct0 (the card has it; it follows direct closely) to save time:
 # a stereo throw through predict-then-plan costs several seconds on 2 cores.
-#   OUT=rivals N_CURVE=40 N_CARD=200 scripts/rivals_card.sh
+#   OUT=rivals N_CURVE=40 N_CARD=200 scripts/studies/rivals_card.sh
 # The headline seed (issue 28), by a rule written before its run: the first 8 hex digits of
 # SHA-256("catchmap headline card, issue 28") as an integer. Seed 4242 was the development
 # seed of the cards before it; 7, 1001, 2001 and 3001 are development, training,

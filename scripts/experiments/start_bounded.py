@@ -17,8 +17,8 @@ over the samples s from ``--from-fraction`` of the flight on, the torque lineari
 point (SQP, 6 iterations; DAQP through CasADi). With ρ large the slack measures how far
 beyond the limits the best α must still go.
 
-    python scripts/start_bounded.py --families late --n 40 --vision ideal
-    python scripts/start_bounded.py --throws real/placed --vision ideal
+    python scripts/experiments/start_bounded.py --families late --n 40 --vision ideal
+    python scripts/experiments/start_bounded.py --throws real/placed --vision ideal
 
 Measured (2026-12-15, commit ffe01c6, ideal vision, seed 777, ρ = 1e7, margin 0.95):
 

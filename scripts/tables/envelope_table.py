@@ -5,7 +5,7 @@ on the true flight (no simulation): the share catchable (velocity-matched at the
 surface, reached time-optimally in the time left), why the others are not, and how many
 of those an impact could still reach. Prints a Markdown table.
 
-Run: python scripts/envelope_table.py [--n N] [--seed S] [--families F1,F2,...]
+Run: python scripts/tables/envelope_table.py [--n N] [--seed S] [--families F1,F2,...]
 """
 
 import argparse
