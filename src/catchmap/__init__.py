@@ -16,7 +16,7 @@ Offline, apart from the 1 kHz path:
 - ``learning``: α* of eq. 11 (build the problem, solve it, report).
 - ``sim``: the MuJoCo scene, its simulation and rendering.
 - ``evaluation``: one throw end to end, what is measured and judged, campaigns, statistics.
-- ``outputs``: the demo and the paper's figures; the CLI is ``catchmap.__main__``.
+- ``outputs``: the demo and the paper's figures; the CLI is ``catchmap.cli``.
 
 The core nouns are importable from here (``from catchmap import Robot, CatchController``);
 each is loaded on first use, so ``import catchmap`` stays cheap.

@@ -36,7 +36,7 @@ class Signalled(KeyboardInterrupt):
     KeyboardInterrupt to every caller. Its own class, because CPython marks an exact
     KeyboardInterrupt that leaves code an extension runs through ``PyRun_String`` as
     unhandled and then ends the process by SIGINT after it was caught (status -2, not
-    the 130 `catchmap.__main__.main` returned; seen in 1 run of 40)."""
+    the 130 `catchmap.cli.main` returned; seen in 1 run of 40)."""
 
 
 @contextmanager

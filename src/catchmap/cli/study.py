@@ -1,0 +1,174 @@
+"""Comparisons of `catchmap compare`: one set of throws, or the points of a `--sweep`."""
+
+from __future__ import annotations
+
+import argparse
+
+from catchmap.cli.campaign import _campaign
+from catchmap.cli.common import _eval_throws, _maybe_report, _results_name, _source
+from catchmap.errors import CatchmapError, Interrupted
+from catchmap.files import make_folder, write_atomic, write_json
+
+
+def _study_points(args: argparse.Namespace) -> list[argparse.Namespace]:
+    """The compare's points: ``args`` itself, or one copy per family of --families or per
+    value of --sweep (``point_value`` set), each checked before anything runs."""
+    from catchmap.ball.scenarios import SCENARIOS
+    from catchmap.evaluation.study import parse_sweep
+
+    if args.families is None and args.sweep is None:
+        return [args]
+    if args.throws is not None:
+        raise CatchmapError("--families and --sweep generate their throws; drop --throws")
+    if args.families is not None:
+        if args.scenario is not None:
+            raise CatchmapError("--families names the families; drop --scenario")
+        given = [f.strip() for f in args.families.split(",") if f.strip()]
+        families = list(SCENARIOS) if given == ["all"] else given
+        unknown = [f for f in families if f not in SCENARIOS]
+        if unknown or not families or len(set(families)) != len(families):
+            raise CatchmapError(
+                f"--families must name different families of {', '.join(SCENARIOS)} "
+                f"(or all), got {args.families!r}"
+            )
+        return [_point(args, "family", f, scenario=f) for f in families]
+    axis, values = parse_sweep(args.sweep)
+    if axis in ("fps", "latency"):
+        if args.vision == "ideal":
+            raise CatchmapError(
+                f"--sweep {axis} sets the cameras; it means nothing with --vision ideal"
+            )
+        if getattr(args, axis) is not None:
+            raise CatchmapError(f"--sweep {axis} sets --{axis} at each point; drop --{axis}")
+        return [_point(args, axis, v, **{axis: v}) for v in values]
+    if args.scenario not in (None, "late"):
+        raise CatchmapError("--sweep distance sweeps the late family; drop --scenario")
+    return [_point(args, axis, v, scenario="late") for v in values]
+
+
+def _point(args: argparse.Namespace, axis: str, value, **changes) -> argparse.Namespace:
+    return argparse.Namespace(**{**vars(args), **changes, "point": (axis, value)})
+
+
+def _point_throws(point: argparse.Namespace) -> list:
+    """A point's throws: its family's, or the late family first seen at the swept
+    distance (exactly that far from the shoulder)."""
+    from dataclasses import replace
+
+    from catchmap.ball.scenarios import SCENARIOS, generate_throws
+
+    axis, value = point.point
+    if axis != "distance":
+        return _eval_throws(point)
+    n = 100 if point.n is None else point.n
+    late = replace(SCENARIOS["late"], visible_within_m=(value, value))
+    return generate_throws(n, seed=point.seed, scenario=late)
+
+
+def _compare_study(args, names, points, vision_configs, workers) -> None:
+    """Each point's comparison (its table, plots and streams in --out/<point>), then the
+    study: card.md or sweep-AXIS.md, its plot, and --json."""
+    from catchmap.evaluation.record import json_ready
+    from catchmap.evaluation.study import Study, plot_study, point_label
+
+    comparisons = []
+    for point, vision_config in zip(points, vision_configs, strict=True):
+        axis, value = point.point
+        label = point_label(axis, value)
+        print(f"== {label}", flush=True)
+        folder = None if args.out is None else args.out / label
+        throws = _point_throws(point)
+        comparison = _run_comparison(point, names, throws, vision_config, workers, folder)
+        title = f"{label}: {len(throws)} throws, seed {args.seed}, vision {args.vision}"
+        _write_comparison(
+            argparse.Namespace(**{**vars(point), "out": folder, "json": None}),
+            comparison,
+            title,
+            vision_config,
+        )
+        comparisons.append(comparison)
+    axis = points[0].point[0]
+    study = Study(axis, [p.point[1] for p in points], comparisons)
+    stem = "card" if axis == "family" else f"sweep-{axis}"
+    n = len(comparisons[0].records[names[0]])
+    family = {"family": "", "distance": "late family, "}.get(
+        axis, f"{args.scenario or 'paper'} family, "
+    )
+    title = f"{family}{n} throws per point, seed {args.seed}, vision {args.vision}"
+    card = study.card()
+    print(f"\n{card}")
+    if args.out is not None:
+        write_atomic(args.out / f"{stem}.md", (card + "\n").encode())
+        plot_study(study, args.out / ("families.png" if axis == "family" else f"{stem}.png"), title)
+        print(f"wrote {args.out / (stem + '.md')} and its plot there")
+    if args.json is not None or args.report is not None:
+        doc = {**study.as_dict(), **_source(args, vision_configs[0])}
+        for point, config in zip(doc["points"], vision_configs, strict=True):
+            point["vision_config"] = vars(config) if args.vision != "ideal" else None
+        doc = json_ready(doc)
+        if args.json is not None:
+            write_json(args.json, doc)
+            print(f"wrote {args.json}")
+        _maybe_report(args, doc, _results_name(args, "compare"))
+
+
+def _run_comparison(args, names, throws, vision_config, workers, out):
+    """The throws through each of ``names``, streamed to ``out`` (None: not kept)."""
+    from catchmap.evaluation.compare import compare_controllers
+
+    streams = _compare_streams(args, names, throws, vision_config, out)
+    try:
+        return compare_controllers(
+            throws,
+            names,
+            args.profile,
+            args.mapping,
+            workers,
+            progress=True,
+            vision=args.vision,
+            vision_config=vision_config,
+            backend=args.backend,
+            address=args.address,
+            streams=streams,
+        )
+    except KeyboardInterrupt:
+        kept = "nothing was kept" if streams is None else f"finished throws are in {out}"
+        raise Interrupted(f"interrupted: {kept}; rerun with --out and --resume") from None
+
+
+def _compare_streams(args, names: list[str], throws: list, vision_config, out):
+    """Per controller, the stream of its finished throws in ``out`` (None: not kept)."""
+    from catchmap.evaluation.campaign import RecordStream
+
+    if out is None:
+        return None
+    make_folder(out)
+    return {
+        name: RecordStream(
+            out / f"{name}.jsonl",
+            _campaign(
+                argparse.Namespace(**{**vars(args), "controller": name}), throws, vision_config
+            ),
+            args.resume,
+        )
+        for name in names
+    }
+
+
+def _write_comparison(args: argparse.Namespace, comparison, title: str, vision_config) -> None:
+    from catchmap.evaluation.compare import plot_success, plot_torque
+    from catchmap.evaluation.record import json_ready
+
+    table = f"{title}\n\n{comparison.table()}"
+    print(table)
+    if args.out is not None:
+        write_atomic(args.out / "table.txt", (table + "\n").encode())
+        plot_success(comparison, args.out / "success.png", title)
+        plot_torque(comparison, args.out / "torque.png", title)
+        print(f"wrote {args.out / 'table.txt'}, success.png and torque.png there")
+    if args.json is not None or getattr(args, "report", None) is not None:
+        doc = json_ready({**comparison.as_dict(), **_source(args, vision_config)})
+        if args.json is not None:
+            write_json(args.json, doc)
+            print(f"wrote {args.json}")
+        _maybe_report(args, doc, _results_name(args, "compare"))
