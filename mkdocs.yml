@@ -43,6 +43,7 @@ nav:
       - Rivals: rivals.md
       - Reports: reports.md
   - Safety: safety.md
+  - Performance: performance.md
   - Campaigns on Ray: ray.md
   - Experiments and studies: experiments.md
   - Internals: internals.md
