@@ -39,6 +39,7 @@ nav:
       - Flights, vision, families: world.md
       - Data: data.md
   - Results:
+      - Generated tables: results.md
       - Catching, measured: catching.md
       - Rivals: rivals.md
       - Reports: reports.md

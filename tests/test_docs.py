@@ -29,3 +29,30 @@ def test_the_readme_stays_one_page_and_its_links_resolve():
 
     for target in re.findall(r"\]\(([^)#:]+)\)", readme):
         assert (ROOT / target).exists(), target
+
+
+def test_the_results_page_is_generated_from_its_json():
+    """docs/results.md is what scripts/tables/results_page.py writes from docs/results/:
+    a table there was generated, not typed."""
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "tables" / "results_page.py"), "--check"],
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_the_table_command_prints_a_campaigns_results_and_refuses_a_bad_file(tmp_path, capsys):
+    from catchmap.cli import main
+
+    results = ROOT / "docs" / "results" / "paper-heldout-stereo.json"
+    assert main(["table", str(results)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("| controller | n | caught (95% CI)")
+    assert "| `intercept` | 100 |" in out and "seed 5001" in out
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"controllers": {}}')
+    assert main(["table", str(bad), "--out", str(tmp_path / "t.md")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("catchmap table: error: ") and "\n" not in err
+    assert not (tmp_path / "t.md").exists()

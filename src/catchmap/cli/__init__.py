@@ -16,6 +16,7 @@ from catchmap.cli.learn import _add_learn, _learn
 from catchmap.cli.mocap import _add_mocap, _mocap
 from catchmap.cli.report import _add_report, _report
 from catchmap.cli.scene import _add_scene, _scene
+from catchmap.cli.table import _add_table, _table
 from catchmap.cli.throws import _add_throws, _throws
 from catchmap.errors import CatchmapError, Interrupted
 
@@ -36,6 +37,7 @@ def _parser() -> argparse.ArgumentParser:
         _add_learn,
         _add_figure2,
         _add_scene,
+        _add_table,
     ):
         add(sub)
     return parser
@@ -55,6 +57,7 @@ def main(argv: list[str] | None = None) -> int:
         "learn": _learn,
         "figure2": _figure2,
         "scene": _scene,
+        "table": _table,
     }
     from catchmap.files import signals_latched, standard_output_kept
 
