@@ -10,49 +10,23 @@ from catchmap.errors import CatchmapError
 from catchmap.files import is_stdout
 
 
-def _throws_digest(throws: list) -> str:
-    """A digest of the throws as read (names, times, positions, aims): a stream resumed
-    after a throw file changed is another campaign's."""
-    import hashlib
-
-    import numpy as np
-
-    digest = hashlib.sha256()
-    for throw in throws:
-        digest.update(throw.name.encode("utf-8", "surrogateescape") + b"\0")
-        for array in (throw.t_s, throw.p_world, throw.p_aim):
-            if array is not None:
-                digest.update(np.ascontiguousarray(array, dtype=float).tobytes())
-            digest.update(b"\1")
-    return digest.hexdigest()
-
-
 def _campaign(args: argparse.Namespace, throws: list, vision_config) -> dict:
-    """What identifies an eval campaign: a stream resumed must have been written for it."""
-    import hashlib
+    """What identifies an eval campaign (:func:`catchmap.evaluation.campaign.identity`)."""
+    from catchmap.evaluation.campaign import identity
 
-    generated = args.throws is None
-    n = len(throws)
-    mapping = None
-    if args.mapping is not None:
-        digest = hashlib.sha256(args.mapping.read_bytes()).hexdigest()
-        mapping = {"path": str(args.mapping), "sha256": digest}
-    campaign = {
-        "throws": None if generated else str(args.throws),
-        "throws_sha256": None if generated else _throws_digest(throws),
-        "scenario": (args.scenario or "paper") if generated else None,
-        "seed": args.seed if generated else None,
-        "n": n,
-        "profile": args.profile,
-        "controller": args.controller,
-        "mapping": mapping,
-        "vision": args.vision,
-        "vision_config": vars(vision_config) if args.vision != "ideal" else None,
-    }
     point = getattr(args, "point", None)
-    if point is not None and point[0] == "distance":
-        campaign["first_seen_m"] = point[1]
-    return campaign
+    return identity(
+        throws,
+        throws_path=args.throws,
+        scenario=args.scenario,
+        seed=args.seed,
+        profile=args.profile,
+        controller=args.controller,
+        mapping_path=args.mapping,
+        vision=args.vision,
+        vision_config=vision_config,
+        first_seen_m=point[1] if point is not None and point[0] == "distance" else None,
+    )
 
 
 def _stream_path(args: argparse.Namespace) -> tuple[Path | None, bool]:

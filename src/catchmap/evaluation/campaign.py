@@ -491,6 +491,62 @@ def _field(value, kind: str, where: str):
     raise TypeError(f"a record's field of type {kind} has no check")  # a new field: add one
 
 
+def throws_digest(throws: list) -> str:
+    """A digest of the throws as read (names, times, positions, aims): a stream resumed
+    after a throw file changed is another campaign's."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for throw in throws:
+        digest.update(throw.name.encode("utf-8", "surrogateescape") + b"\0")
+        for array in (throw.t_s, throw.p_world, throw.p_aim):
+            if array is not None:
+                digest.update(np.ascontiguousarray(array, dtype=float).tobytes())
+            digest.update(b"\1")
+    return digest.hexdigest()
+
+
+def identity(
+    throws: list,
+    *,
+    throws_path,
+    scenario,
+    seed,
+    profile: str,
+    controller: str,
+    mapping_path,
+    vision: str,
+    vision_config,
+    first_seen_m: float | None = None,
+) -> dict:
+    """What identifies a campaign, as its stream's header holds it: a stream resumed must
+    have been written for the same throws (generated: family, seed and count; read: their
+    path and content), arm profile, controller, mapping file (path and content), vision
+    and cameras, and (a ``--sweep distance`` point) the distance the ball is first seen."""
+    import hashlib
+
+    generated = throws_path is None
+    mapping = None
+    if mapping_path is not None:
+        sha = hashlib.sha256(Path(mapping_path).read_bytes()).hexdigest()
+        mapping = {"path": str(mapping_path), "sha256": sha}
+    campaign = {
+        "throws": None if generated else str(throws_path),
+        "throws_sha256": None if generated else throws_digest(throws),
+        "scenario": (scenario or "paper") if generated else None,
+        "seed": seed if generated else None,
+        "n": len(throws),
+        "profile": profile,
+        "controller": controller,
+        "mapping": mapping,
+        "vision": vision,
+        "vision_config": vars(vision_config) if vision != "ideal" else None,
+    }
+    if first_seen_m is not None:
+        campaign["first_seen_m"] = first_seen_m
+    return campaign
+
+
 def write_trace(path: Path, name: str, trace: list) -> None:
     """The simulated ball's centre at every step, as a throw file in the throw's time base."""
     from catchmap.ball.throw_file import write_throw
