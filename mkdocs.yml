@@ -40,6 +40,7 @@ nav:
       - Data: data.md
   - Results:
       - Generated tables: results.md
+      - Seeds and their roles: seeds.md
       - Catching, measured: catching.md
       - Rivals: rivals.md
       - Reports: reports.md

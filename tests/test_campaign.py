@@ -210,6 +210,7 @@ def test_the_process_backend_never_imports_ray():
     assert result.returncode == 0, result.stderr.decode()
 
 
+@pytest.mark.ray
 def test_ray_backend_gives_the_process_backends_records():
     import ray  # the test extra installs it
 
@@ -286,6 +287,7 @@ def test_an_address_that_is_not_host_port_is_refused_in_one_line(tmp_path, capsy
     assert not stream.exists()
 
 
+@pytest.mark.ray
 def test_a_closed_port_is_refused_at_once_not_retried_for_ever():
     """Issue 27, H3: Ray retried `--address 127.0.0.1:1` without end (with its token
     authentication off, as a cluster started without it needs)."""

@@ -73,7 +73,10 @@ def test_fast_path_tracks_a_throw_from_its_own_warm_start(mapping):
     np.testing.assert_allclose(fast.tau, ref.tau, atol=1e-9)
 
 
-def test_compiled_cycle_is_cached_by_model(mapping):
+def test_compiled_cycle_is_cached_by_model(mapping, tmp_path, monkeypatch):
+    # A cache of its own: with the user's (shared between runs), the other arm's library
+    # would be there from the last run.
+    monkeypatch.setenv("CATCHMAP_CACHE", str(tmp_path))
     FastMapping(mapping)
     libraries = sorted(cache_dir().glob("catchmap_cycle_*.so"))
     assert libraries

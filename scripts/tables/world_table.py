@@ -1,4 +1,4 @@
-"""The docs' tables (docs/world.md) from the JSON files of scripts/studies/world_study.sh.
+"""The docs' tables (docs/catching.md) from the JSON files of scripts/studies/world_study.sh.
 
 Run: python scripts/tables/world_table.py [study]
 """

@@ -19,7 +19,8 @@ def markdown_table(results: Results) -> str:
     rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for group in results.groups:
         cells = [group.point or ""] if study else []
-        rows.append("| " + " | ".join(cells + _cells(group)) + " |")
+        cells = [c.replace("|", "\\|") for c in cells + _cells(group)]
+        rows.append("| " + " | ".join(cells) + " |")
     return "\n".join(rows) + "\n\n" + _provenance(results) + "\n"
 
 
@@ -50,7 +51,11 @@ def _provenance(results: Results) -> str:
     """What the table was made from: its file, profile, vision, seed and throws."""
     meta = results.meta
     parts = [f"from `{results.source}`"]
+    if meta.get("axis"):
+        parts.append(f"a study over {meta['axis']}")
     for key in ("profile", "vision", "seed", "scenario", "throws_path"):
+        if key == "scenario" and meta.get("axis") == "family":
+            continue  # a card over the families: the document's default family is not it
         if meta.get(key) not in (None, ""):
             parts.append(f"{key} {meta[key]}")
     return "*" + ", ".join(parts) + "*"
