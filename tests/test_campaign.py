@@ -143,23 +143,7 @@ def test_a_throw_that_raises_is_recorded_and_the_campaign_goes_on(tmp_path, monk
 
 def test_ctrl_c_keeps_finished_throws_and_says_how_to_resume(tmp_path):
     stream = tmp_path / "s.jsonl"
-    # Many more throws than it takes to see three finish: on a loaded machine (CI ran this
-    # once at a quarter of a core) the campaign must still be running when Ctrl-C comes.
-    argv = ["eval", "--n", "400", "--seed", "4", "--vision", "ideal", "--workers", "2"]
-    child = subprocess.Popen(
-        [sys.executable, "-m", "catchmap", *argv, "--jsonl", str(stream)],
-        env=_env(),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,  # its own process group, as a terminal's foreground job
-    )
-    deadline = time.monotonic() + 300  # a guard against a hang, not a timing
-    while child.poll() is None and time.monotonic() < deadline:
-        if stream.exists() and stream.read_text().count("\n") >= 3:
-            break
-        time.sleep(0.2)
-    assert child.poll() is None, "the campaign ended before it could be interrupted"
+    child = _campaign_child(stream)
     os.killpg(child.pid, signal.SIGINT)  # Ctrl-C reaches the parent and its workers
     _, err = child.communicate(timeout=120)
     assert child.returncode == 130
@@ -377,8 +361,10 @@ def test_a_full_disk_is_reported_in_one_line_not_masked_by_the_close(tmp_path, c
 
 
 def _campaign_child(stream: Path) -> subprocess.Popen:
-    """A 400-throw campaign over two workers in a child of its own process group, once
-    three throws are in ``stream``."""
+    """A 400-throw campaign over two workers in a child of its own process group (as a
+    terminal's foreground job), once three throws are in ``stream``: many more throws than
+    it takes to see three finish, so that on a loaded machine (CI ran this once at a
+    quarter of a core) it is still running when the signal comes."""
     argv = ["eval", "--n", "400", "--seed", "4", "--vision", "ideal", "--workers", "2"]
     child = subprocess.Popen(
         [sys.executable, "-m", "catchmap", *argv, "--jsonl", str(stream)],

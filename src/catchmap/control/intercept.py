@@ -63,6 +63,7 @@ from catchmap.control.types import BallState
 from catchmap.errors import InvalidParameter
 from catchmap.mapping.fast import BatchDynamics
 from catchmap.mapping.learned import LearnedMapping
+from catchmap.mapping.linearized import wrapped
 from catchmap.mapping.mapping import Mapping
 
 # The flight is predicted this far ahead [s], a sample every PREDICT_STEP_S [s] (RK4 with
@@ -100,8 +101,6 @@ PALM_ANGLE_RAD = math.radians(95.0)
 CAGE_M = 0.05
 # Joint velocities are central differences of the closed-form reach over this [s].
 RATE_STEP_S = 1e-4
-# A re-plan starts from the plan's own state while the arm is this near it [rad].
-REPLAN_FROM_PLAN_RAD = -1.0
 # The intercept is re-chosen and re-planned this often [s] (0: every cycle).
 REPLAN_S = 0.0
 # How many candidates, best first, a re-plan tries to plan for.
@@ -162,7 +161,7 @@ class ElbowReach:
         self.B, self.C = 2.0 * self.m @ self.P, 2.0 * self.m @ self.Q
         self.R = math.hypot(self.B, self.C)
         self.peak = math.atan2(self.C, self.B)  # the elbow angle of the longest reach
-        self.side = 1.0 if _wrapped(spec.q_alpha - self.peak) >= 0.0 else -1.0
+        self.side = 1.0 if wrapped(spec.q_alpha - self.peak) >= 0.0 else -1.0
         self.r_max = math.sqrt(self.A + self.R)
         self.r_min = math.sqrt(max(self.A - self.R, 0.0))
 
@@ -177,26 +176,16 @@ class ElbowReach:
         ok = np.abs(cos_arg) <= 1.0
         theta = self.peak + self.side * np.arccos(np.clip(cos_arg, -1.0, 1.0))
         c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
-        u = self.m + self.P * c + self.Q * s
-        ex, ey, ez = near._ex, near._ey, near.a1
-        dx, dy, dz = d @ ex, d @ ey, d @ ez
-        ux, uy, uz = u @ ex, u @ ey, u @ ez
-        q1 = np.arctan2(dy, dx) - np.arctan2(uy, ux)
-        tilt = np.arctan2(np.hypot(dx, dy), dz) - np.arctan2(ux, uz)
-        q2 = near._sense * tilt
+        q1, q2 = near.turn(d, self.m + self.P * c + self.Q * s)
         q = np.empty((len(p), 3))
-        q[:, self.slots[0]] = _wrapped(q1)
-        q[:, self.slots[1]] = _wrapped(q2)
+        q[:, self.slots[0]] = wrapped(q1)
+        q[:, self.slots[1]] = wrapped(q2)
         q[:, self.slots[2]] = theta
         # The normal turned as the arm is: q2 about a2, then q1 about a1.
         k = len(p) if normals is None else normals
         n0 = self.mn + self.Pn[None, :] * c[:k] + self.Qn[None, :] * s[:k]
         normal = _rotated(_rotated(n0, near.a2, q2[:k]), near.a1, q1[:k])
         return q, normal, ok
-
-
-def _wrapped(angle):
-    return (angle + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def _rotated(v: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -300,7 +289,7 @@ class InterceptController(PredictiveController):
         h = RATE_STEP_S
         q, normal, ok = reach.solve(np.concatenate([x, x + h * w, x - h * w]), n)
         m = len(x)
-        rate = _wrapped(q[m : 2 * m] - q[2 * m :]) / (2.0 * h)
+        rate = wrapped(q[m : 2 * m] - q[2 * m :]) / (2.0 * h)
         mapped = reach.mapped
         low, high = self.shield.low[mapped], self.shield.high[mapped]
         good = ok[:m] & ok[m : 2 * m] & ok[2 * m :] & np.all((q[:m] >= low) & (q[:m] <= high), 1)
@@ -475,16 +464,12 @@ class InterceptController(PredictiveController):
         return float(np.max(np.abs(batch()) / self.robot.tau_max))
 
     def _plan_start(self, time_s, q, qd):
-        """Where a re-plan starts: the plan's own state now while the arm tracks it within
-        ``REPLAN_FROM_PLAN_RAD`` (a plan continued, not restarted every cycle: restarted
-        from the measured joints, each cycle's plan begins a run-up the next one begins
-        again), else the measured joints with the plan's acceleration (within the torque
-        limits there)."""
-        q_ref, qd_ref, qdd_ref = self._sample(time_s)
-        if np.max(np.abs(q_ref - q)) <= REPLAN_FROM_PLAN_RAD:
-            return q_ref, qd_ref, qdd_ref
+        """Where a re-plan starts: the measured joints, with the plan's acceleration now
+        (scaled to the torque limits there). Continuing from the plan's own state while the
+        arm tracked it within 0.02 rad (with efforts never lowered) was tried and not kept:
+        38 of 40 paper throws against 37, 12 of 20 deflected against 14 (dev seeds 3001, 7)."""
         q_m, qd_m = self._measured(q, qd)
-        return q_m, qd_m, self._start_acceleration(q_m, qd_m, qdd_ref)
+        return q_m, qd_m, self._start_acceleration(q_m, qd_m, self._sample(time_s)[2])
 
     def _start_acceleration(self, q, qd, qdd) -> np.ndarray:
         """The acceleration a plan starts from: the last plan's, scaled down where the arm's

@@ -160,15 +160,23 @@ class NearSideInverse:
             return None
         s = roots[0]
         d = np.asarray(r, dtype=float) - self.o
-        u = self.p0 + s * self.w0
+        q1, q2 = self.turn(d, self.p0 + s * self.w0)
+        q = np.empty(3)
+        q[list(self.slots)] = (float(wrapped(q1)), float(wrapped(q2)), self.q_alpha + s)
+        return q
+
+    def turn(self, d: np.ndarray, u: np.ndarray):
+        """The first two mapped joints' angles (q₁, q₂) that turn the arm's plane to ``d``
+        (a point less the shoulder ``o``) and tilt ``u`` (the catch point at q₁ = q₂ = 0,
+        less ``o``) onto it [rad], not wrapped; ``d`` and ``u`` of shape (3,), or (n, 3)
+        for n points at once (:class:`catchmap.control.intercept.ElbowReach`)."""
         ex, ey, ez = self._ex, self._ey, self.a1
         dx, dy, dz = d @ ex, d @ ey, d @ ez
         q1 = np.arctan2(dy, dx) - np.arctan2(u @ ey, u @ ex)
         q2 = self._sense * (np.arctan2(np.hypot(dx, dy), dz) - np.arctan2(u @ ex, u @ ez))
-        q = np.empty(3)
-        q[list(self.slots)] = (_wrapped(q1), _wrapped(q2), self.q_alpha + s)
-        return q
+        return q1, q2
 
 
-def _wrapped(angle: float) -> float:
-    return float((angle + np.pi) % (2.0 * np.pi) - np.pi)
+def wrapped(angle):
+    """An angle, or an array of them, wrapped to [−π, π) [rad]."""
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
