@@ -51,6 +51,8 @@ can run: it reads the simulator's truth.
 from __future__ import annotations
 
 import math
+from itertools import chain
+from typing import NamedTuple
 
 import numpy as np
 
@@ -118,6 +120,21 @@ SPEED_STEP = 0.05
 HYSTERESIS_S = 2e-3
 
 
+class Candidates(NamedTuple):
+    """The intercepts the arm can take on a flight, soonest first, one row each: t_s [s]
+    (n,), p [m] and v [m/s] (n, 3), the catch pose [rad] (n, nq), the closest velocity
+    match the speed limits allow [rad/s] (n, nq), its largest share of a speed limit (n,),
+    the least match the hand holds [rad/s] (n, nq)."""
+
+    t_s: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    pose: np.ndarray
+    closest: np.ndarray
+    share: np.ndarray
+    least: np.ndarray
+
+
 class ElbowReach:
     """The arm's inverse kinematics of the catch point in closed form, vectorized, on the
     near side: for an arm whose first two mapped joints' axes cross at the shoulder (the
@@ -183,6 +200,8 @@ class ElbowReach:
         q[:, self.slots[2]] = theta
         # The normal turned as the arm is: q2 about a2, then q1 about a1.
         k = len(p) if normals is None else normals
+        if k == 0:
+            return q, np.empty((0, 3)), ok
         n0 = self.mn + self.Pn[None, :] * c[:k] + self.Qn[None, :] * s[:k]
         normal = _rotated(_rotated(n0, near.a2, q2[:k]), near.a1, q1[:k])
         return q, normal, ok
@@ -266,10 +285,8 @@ class InterceptController(PredictiveController):
 
     # --- where and when ------------------------------------------------------------------
 
-    def _candidates(self, time_s: float, ball: BallState):
-        """The intercepts the arm can take on the flight ahead, soonest first: (t [s],
-        p [m], v [m/s], q* [rad], q̇* the closest velocity match [rad/s], its largest share
-        of a speed limit, q̇* the least match the hand holds [rad/s]) each; None: none."""
+    def _candidates(self, time_s: float, ball: BallState) -> Candidates | None:
+        """The intercepts the arm can take on the flight ahead, soonest first; None: none."""
         t, p, v = self._flight_ahead(time_s, ball)
         reach = self.reach
         r2 = np.einsum("ij,ij->i", p - reach.near.o, p - reach.near.o)
@@ -279,42 +296,55 @@ class InterceptController(PredictiveController):
         if len(rows) == 0:
             return None
         t, p, v = t[rows], p[rows], v[rows]
-        n, speed = len(p), np.linalg.norm(v, axis=1)
-        # Every pose at once: the catch, the follow-through's points, their velocities.
-        u = v / np.maximum(speed, 1e-12)[:, None]
-        stop = speed * speed * self._stop_per_speed2
-        points = [p] + [p + u * (f * stop)[:, None] for f in FOLLOW_POINTS]
-        moving = [v] + [u * (speed * math.sqrt(1.0 - f))[:, None] for f in FOLLOW_POINTS]
-        x, w = np.concatenate(points), np.concatenate(moving)
-        h = RATE_STEP_S
-        q, normal, ok = reach.solve(np.concatenate([x, x + h * w, x - h * w]), n)
-        m = len(x)
-        rate = wrapped(q[m : 2 * m] - q[2 * m :]) / (2.0 * h)
-        mapped = reach.mapped
-        low, high = self.shield.low[mapped], self.shield.high[mapped]
-        good = ok[:m] & ok[m : 2 * m] & ok[2 * m :] & np.all((q[:m] >= low) & (q[:m] <= high), 1)
-        fast = np.all(np.abs(rate[n:]) <= self.robot.qd_max[mapped], axis=1)
-        room = np.all((good[n:] & fast).reshape(len(FOLLOW_POINTS), n), axis=0)
+        speed = np.linalg.norm(v, axis=1)
+        q, qd_map, good, normal = self._poses(p, v, normals=True)
         facing = -np.einsum("ij,ij->i", normal, v) >= math.cos(PALM_ANGLE_RAD) * speed
-        qd_map = rate[:n]
         # The closest velocity match the speed limits allow (J⁻¹ v scaled down uniformly),
         # and the least one the hand holds (scaled so that hold_speed_mps is left).
         scale = np.minimum(
             1.0, 1.0 / np.maximum(np.max(np.abs(qd_map) / self._speed_limit, 1), 1e-12)
         )
         held = np.minimum(scale, np.maximum(0.0, 1.0 - self.hold_speed_mps / speed))
-        keep = good[:n] & room & facing & ((1.0 - scale) * speed <= self.hold_speed_mps)
-        out, nominal = [], np.asarray(self.mapping.spec.q_nominal, dtype=float)
-        for k in np.flatnonzero(keep).tolist():
-            pose, closest, least = nominal.copy(), np.zeros(self.robot.nq), np.zeros(self.robot.nq)
-            pose[mapped], closest[mapped], least[mapped] = (
-                q[k],
-                scale[k] * qd_map[k],
-                held[k] * qd_map[k],
-            )
-            share = float(np.max(np.abs(closest) / self.robot.qd_max))
-            out.append((float(t[k]), p[k], v[k], pose, closest, share, least))
-        return out or None
+        keep = np.flatnonzero(good & facing & ((1.0 - scale) * speed <= self.hold_speed_mps))
+        if len(keep):
+            keep = keep[self._room(p[keep], v[keep], speed[keep])]
+        if len(keep) == 0:
+            return None
+        mapped, k = self.reach.mapped, len(keep)
+        pose = np.tile(np.asarray(self.mapping.spec.q_nominal, dtype=float), (k, 1))
+        closest, least = np.zeros((k, self.robot.nq)), np.zeros((k, self.robot.nq))
+        pose[:, mapped] = q[keep]
+        closest[:, mapped] = scale[keep, None] * qd_map[keep]
+        least[:, mapped] = held[keep, None] * qd_map[keep]
+        share = np.max(np.abs(closest) / self.robot.qd_max, axis=1)
+        return Candidates(t[keep], p[keep], v[keep], pose, closest, share, least)
+
+    def _poses(self, p, v, normals=False):
+        """The catch poses at points ``p`` [m] met at velocities ``v`` [m/s], shape (n, 3):
+        (q over the mapped joints [rad], their rates [rad/s] (central differences), whether
+        each is reachable and inside the limits, the palm's normals (if ``normals``))."""
+        n, h = len(p), RATE_STEP_S
+        q, normal, ok = self.reach.solve(
+            np.concatenate([p, p + h * v, p - h * v]), n if normals else 0
+        )
+        rate = wrapped(q[n : 2 * n] - q[2 * n :]) / (2.0 * h)
+        mapped = self.reach.mapped
+        low, high = self.shield.low[mapped], self.shield.high[mapped]
+        q = q[:n]
+        good = ok[:n] & ok[n : 2 * n] & ok[2 * n :] & np.all((q >= low) & (q <= high), 1)
+        return q, rate, good, normal
+
+    def _room(self, p, v, speed) -> np.ndarray:
+        """Whether the follow-through from each catch at ``p`` [m], ``v`` [m/s] has room: its
+        line to rest (``speed``²/(2 decel) long) stays reachable, inside the limits and
+        within the speed limits at ``FOLLOW_POINTS``; shape (n,)."""
+        u = v / np.maximum(speed, 1e-12)[:, None]
+        stop = speed * speed * self._stop_per_speed2
+        x = np.concatenate([p + u * (f * stop)[:, None] for f in FOLLOW_POINTS])
+        w = np.concatenate([u * (speed * math.sqrt(1.0 - f))[:, None] for f in FOLLOW_POINTS])
+        _, rate, good, _ = self._poses(x, w)
+        fast = np.all(np.abs(rate) <= self.robot.qd_max[self.reach.mapped], axis=1)
+        return np.all((good & fast).reshape(len(FOLLOW_POINTS), len(p)), axis=0)
 
     # --- the plan ------------------------------------------------------------------------
 
@@ -356,7 +386,7 @@ class InterceptController(PredictiveController):
         ``state`` (q, q̇, q̈); returns whether a plan stands."""
         self._t_plan = time_s
         candidates = self._candidates(time_s, ball)
-        self.candidates = 0 if candidates is None else len(candidates)
+        self.candidates = 0 if candidates is None else len(candidates.t_s)
         if candidates is None:
             return self._trajectory is not None
         inp = self._inp
@@ -366,19 +396,28 @@ class InterceptController(PredictiveController):
         self._acc_full = self.robot.tau_max / np.diag(self.robot.mass_matrix(state[0]))
         inp.max_acceleration = list(self._acc_full)
         inp.minimum_duration = None
-        margins = [c[0] - time_s - self._fastest(c[3], c[4]) for c in candidates]
+        margins = [
+            t_k - time_s - self._fastest(q_k, qd_k)
+            for t_k, q_k, qd_k in zip(
+                candidates.t_s.tolist(), candidates.pose, candidates.closest, strict=True
+            )
+        ]
         if max(margins) < 0.0 and not self._on_time(time_s, candidates):
             # Late with every closest velocity match: with the least one the hand holds?
-            for k, (t_k, p_k, v_k, q_k, _, _, held) in enumerate(candidates):
-                margin_held = t_k - time_s - self._fastest(q_k, held)
+            for k, t_k in enumerate(candidates.t_s.tolist()):
+                held = candidates.least[k]
+                margin_held = t_k - time_s - self._fastest(candidates.pose[k], held)
                 if margin_held > margins[k]:
-                    share = float(np.max(np.abs(held) / self.robot.qd_max))
-                    candidates[k] = (t_k, p_k, v_k, q_k, held, share, held)
+                    candidates.closest[k] = held
+                    candidates.share[k] = float(np.max(np.abs(held) / self.robot.qd_max))
                     margins[k] = margin_held
         keys = []
-        for (t_k, *_, share, _), margin in zip(candidates, margins, strict=True):
+        chosen = math.nan if self.intercept is None else self.intercept[0]
+        for t_k, share, margin in zip(
+            candidates.t_s.tolist(), candidates.share.tolist(), margins, strict=True
+        ):
             ranked = margin
-            if self.intercept is not None and abs(t_k - self.intercept[0]) < PREDICT_STEP_S / 2:
+            if abs(t_k - chosen) < PREDICT_STEP_S / 2:
                 ranked += HYSTERESIS_S  # the current choice, unless clearly beaten
             late = ranked < MARGIN_S
             keys.append((late, 0 if late else round(share / SPEED_STEP), -ranked))
@@ -388,7 +427,7 @@ class InterceptController(PredictiveController):
                 break
             if margin < 0.0 and self._on_time(time_s, candidates):
                 return True  # the plan under way still arrives on time: better than late
-            if self._plan_to(time_s, candidates[k], on_time=margin >= 0.0):
+            if self._plan_to(time_s, candidates, k, on_time=margin >= 0.0):
                 return True
         return self._trajectory is not None
 
@@ -410,17 +449,18 @@ class InterceptController(PredictiveController):
         end = self._t_start + self._trajectory.duration
         if not (time_s < t_int and end <= t_int + self.dt_s):
             return False
-        nearest = min(candidates, key=lambda c: abs(c[0] - t_int))
+        nearest = int(np.argmin(np.abs(candidates.t_s - t_int)))
         return (
-            abs(nearest[0] - t_int) <= PREDICT_STEP_S
-            and float(np.linalg.norm(nearest[1] - p_int)) <= CAGE_M
+            abs(float(candidates.t_s[nearest]) - t_int) <= PREDICT_STEP_S
+            and float(np.linalg.norm(candidates.p[nearest] - p_int)) <= CAGE_M
         )
 
-    def _plan_to(self, time_s, candidate, on_time: bool) -> bool:
-        """Plan to ``candidate``: on time, with the least effort that arrives at its time
+    def _plan_to(self, time_s, candidates: Candidates, k: int, on_time: bool) -> bool:
+        """Plan to candidate ``k``: on time, with the least effort that arrives at its time
         with its inverse dynamics within ``PLAN_TORQUE_SHARE`` of the torque limits; late,
         as soon as it can within them. Returns whether it planned."""
-        t_k, p_k, v_k, q_k, qd_k = candidate[:5]
+        t_k, p_k, v_k = float(candidates.t_s[k]), candidates.p[k], candidates.v[k]
+        q_k, qd_k = candidates.pose[k], candidates.closest[k]
         inp = self._inp
         inp.target_position, inp.target_velocity = list(q_k), list(qd_k)
         inp.minimum_duration = t_k - time_s if on_time else None
@@ -450,17 +490,22 @@ class InterceptController(PredictiveController):
         accelerations are piecewise linear) and at ``PLAN_SAMPLES`` instants along it,
         evaluated together in one compiled call (:class:`BatchDynamics`)."""
         duration, batch = trajectory.duration, self._dynamics
-        times = {round(duration * j / PLAN_SAMPLES, 4) for j in range(PLAN_SAMPLES + 1)}
+        # On a 0.1 ms grid (``round(t, 4)`` is slow), each instant once.
+        times = {
+            math.floor(duration * j / PLAN_SAMPLES * 1e4 + 0.5) for j in range(PLAN_SAMPLES + 1)
+        }
+        end = math.floor(duration * 1e4 + 0.5)
         for profile in trajectory.profiles[0]:
             t = profile.brake.duration
             for phase in profile.t:
                 t += phase
-                times.add(round(min(t, duration), 4))
-        rows = sorted(times)[: batch.n]
-        for k, t in enumerate(rows):
-            batch.q[k], batch.qd[k], batch.qdd[k] = trajectory.at_time(t)[:3]
-        batch.q[len(rows) :], batch.qd[len(rows) :] = batch.q[0], batch.qd[0]
-        batch.qdd[len(rows) :] = batch.qdd[0]
+                times.add(min(math.floor(t * 1e4 + 0.5), end))
+        rows = [k * 1e-4 for k in sorted(times)[: batch.n]]
+        k, n = len(rows), self.robot.nq
+        flat = chain.from_iterable(chain.from_iterable(trajectory.at_time(t)[:3] for t in rows))
+        states = np.fromiter(flat, float, 3 * n * k).reshape(k, 3, n)
+        batch.q[:k], batch.qd[:k], batch.qdd[:k] = states[:, 0], states[:, 1], states[:, 2]
+        batch.q[k:], batch.qd[k:], batch.qdd[k:] = states[0, 0], states[0, 1], states[0, 2]
         return float(np.max(np.abs(batch()) / self.robot.tau_max))
 
     def _plan_start(self, time_s, q, qd):
