@@ -6,6 +6,7 @@ fails closed without its truth, and the same copy and safety properties as the o
 
 import copy
 import dataclasses
+import math
 import pickle
 
 import numpy as np
@@ -18,13 +19,16 @@ from catchmap.ball.params import DEFAULT_BALL
 from catchmap.ball.scenarios import generate_throws
 from catchmap.ball.throw import Deflection, Throw
 from catchmap.control.intercept import (
+    CAGE_M,
     HORIZON_S,
+    PLAN_TORQUE_SHARE,
     PREDICT_STEP_S,
     InterceptController,
     InterceptOracle,
 )
 from catchmap.control.registry import CONTROLLERS, make_controller
 from catchmap.control.types import BallState, JointState
+from catchmap.errors import InvalidParameter
 from catchmap.mapping.learned import load_default_mapping
 
 ROBOT = Robot()
@@ -160,11 +164,77 @@ def test_every_plan_stays_within_the_torque_limits_along_the_whole_plan():
                 q, qd, qdd = (np.array(x) for x in plan.at_time(t)[:3])
                 share = np.max(np.abs(ROBOT.inverse_dynamics(q, qd, qdd)) / ROBOT.tau_max)
                 worst.append((float(share), throw.name, k, float(t), plan.duration))
-    # 2% for the instants between the controller's own check points (PLAN_SAMPLES along
-    # each plan): dense sampling sees peaks those do not.
+    # Sampled densely, no plan is over its share of the limits anywhere: the controller
+    # checks every phase's end exactly (rounded to 0.1 ms, a peak 3.5% over the limits was
+    # missed on throw 1).
     peak = max(worst)
-    assert peak[0] <= 1.02, "peak torque share {:.3f} ({} cycle {}, t {:.4f} of {:.4f} s)".format(
-        *peak
+    assert peak[0] <= PLAN_TORQUE_SHARE + 1e-3, (
+        "peak torque share {:.3f} ({} cycle {}, t {:.4f} of {:.4f} s)".format(*peak)
+    )
+
+
+def test_each_joint_plans_with_the_acceleration_its_own_torque_gives_against_gravity():
+    controller = InterceptController(ROBOT, LEARNED)
+    mass, gravity = ROBOT.mass_matrix(Q_READY), ROBOT.gravity(Q_READY)
+    assert np.any(np.abs(gravity) > 0.03 * ROBOT.tau_max), "gravity acts at the ready pose"
+    levels = controller._acceleration_levels(Q_READY)
+    for effort, up, down in levels:
+        # A share of what is left of the torque after gravity, each way.
+        np.testing.assert_allclose(np.diag(mass) * up, effort * (ROBOT.tau_max - gravity))
+        np.testing.assert_allclose(np.diag(mass) * down, effort * (ROBOT.tau_max + gravity))
+    # At the highest level, joint i's up (down) acceleration alone takes all of its torque.
+    _, up, down = levels[-1]
+    np.testing.assert_allclose(np.diag(mass) * up + gravity, ROBOT.tau_max)
+    np.testing.assert_allclose(-np.diag(mass) * down + gravity, -ROBOT.tau_max)
+
+
+def test_a_plan_over_the_torque_share_on_one_joint_is_corrected_at_its_level():
+    states = flight_states(THROWS[1])
+    controller = InterceptController(ROBOT, LEARNED)
+    tried, levels = [], set()
+    set_accelerations, acceleration_levels = (
+        controller._set_accelerations,
+        controller._acceleration_levels,
+    )
+
+    def set_watched(up, down):
+        tried.append((up.copy(), down.copy()))
+        set_accelerations(up, down)
+
+    def levels_watched(q):
+        out = acceleration_levels(q)
+        levels.update((tuple(u), tuple(d)) for _, u, d in out)
+        return out
+
+    controller._set_accelerations = set_watched
+    controller._acceleration_levels = levels_watched
+    _feed(controller, states, 40)
+    assert controller._trajectory is not None
+    corrected = [(u, d) for u, d in tried if (tuple(u), tuple(d)) not in levels]
+    assert corrected, "no plan was corrected"
+    # A correction scales some joints' limits, one way, and keeps the others'.
+    for u, d in corrected:
+        level = min(levels, key=lambda ud: np.abs(np.array(ud[0]) - u).sum())
+        kept = np.isclose(u, level[0]) & np.isclose(d, level[1])
+        assert np.all(u <= np.array(level[0]) + 1e-9) and np.all(d <= np.array(level[1]) + 1e-9)
+        assert kept.any(), "a correction scaled every joint both ways"
+    assert max(controller._inp.min_acceleration) < 0.0
+
+
+def test_a_plan_is_kept_while_the_flight_passes_its_point_on_time():
+    states = flight_states(THROWS[0])
+    controller = InterceptController(ROBOT, LEARNED)
+    commands = _feed(controller, states, 10)
+    assert commands[-1][0].phase == "track"
+    t_int = controller.intercept[0]
+    now = states.t_s[9]
+    times, rows = _predicted(states, now)
+    # Only the flight matters, not whether a candidate sample lies near the intercept.
+    assert controller._on_time(now, (times, rows[:, 0:3]))
+    away = rows[:, 0:3] + np.array([0.0, 0.0, 2 * CAGE_M])
+    assert not controller._on_time(now, (times, away))
+    assert not controller._on_time(
+        now, (times[times < t_int - 0.01], rows[times < t_int - 0.01, 0:3])
     )
 
 
@@ -330,3 +400,19 @@ def test_intercept_step_never_raises_and_commands_stay_finite_and_within_limits(
     for k, ball, joints in episode:
         _assert_safe(controller.step(k * 1e-3, ball, joints))
         assert "raised" not in controller.failure, controller.failure
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [
+        {"hold_speed_mps": -1.0},
+        {"hold_speed_mps": math.nan},
+        {"plan_torque_share": 0.0},
+        {"plan_torque_share": 1.01},
+        {"plan_torque_share": math.nan},
+    ],
+)
+def test_settings_out_of_range_are_refused_by_name(settings):
+    name = next(iter(settings))
+    with pytest.raises(InvalidParameter, match=name):
+        InterceptController(ROBOT, LEARNED, **settings)

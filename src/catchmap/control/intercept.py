@@ -28,14 +28,21 @@ Every cycle, from the ball state it is given:
    the most left for tracking and the follow-through), then the most margin; where none
    has that margin, the most (the least late): always the best reachable intercept, no
    give-up timer while a plan is due (the catch is given up when the predicted flight
-   has left the reach, no plan due, for ``lost_ball_s``). Where no new plan is on time,
-   the plan under way is kept while it is.
+   has left the reach, no plan due, for ``lost_ball_s``). Late, a plan arrives as soon
+   as its torque allows. Where no new plan is on time,
+   the plan under way is kept while it is (while the flight predicted now passes its
+   point at its time, within ``CAGE_M``).
 3. **How to move:** a Ruckig trajectory from the *measured* joints (and the plan's
-   acceleration) to the catch state, arriving at ``t_k``; its acceleration limits the least
-   share of ``τ_max / M_ii`` (:data:`EFFORTS`) whose plan arrives on time *and* whose
-   inverse dynamics along the whole plan (``PLAN_SAMPLES`` instants, the full rigid-body
-   dynamics) stay within ``PLAN_TORQUE_SHARE`` of the torque limits, the rest left to the
-   servo's feedback. A plan that meets neither is not taken; the next candidate is tried.
+   acceleration) to the catch state, arriving at ``t_k``. Its acceleration limits: the
+   least share (:data:`EFFORTS`) of what each joint's own torque gives it against gravity
+   (up to ``(τ_max − g)/M_ii``, down to ``(τ_max + g)/M_ii``) whose plan arrives on time
+   *and* whose inverse dynamics along the whole plan (every phase's end exactly and
+   ``PLAN_SAMPLES`` more instants; the full rigid-body dynamics, one compiled call) stay
+   within ``PLAN_TORQUE_SHARE`` of the torque limits, the rest left to the servo's
+   feedback. A plan over the share on some joints, one way, is made again with that way's
+   accelerations of those joints scaled by share / torque (up to ``CORRECTIONS`` times a
+   level): each joint's torque is used, not one share for all. A candidate no level plans
+   for is not taken; the next is tried.
 4. **Track** it with the computed-torque servo; the hand closes on the planned catch time
    (the shared closing lead); the catch is declared when the ball, as seen, reaches the
    palm (the shared on-palm rule) or at the planned time with the ball within ``CAGE_M``
@@ -72,26 +79,29 @@ from catchmap.mapping.mapping import Mapping
 # four substeps: 1 ms, the simulation's own step).
 HORIZON_S = 0.6
 PREDICT_STEP_S = 4e-3
-# Shares of the torque-limited accelerations (τ_max / M_ii in the pose the plan starts
-# from) a plan tries, least first; each plan is checked by inverse dynamics.
+# Shares of each joint's own torque-limited accelerations against gravity (in the pose the
+# plan starts from) a plan tries, least first; each plan is checked by inverse dynamics.
 EFFORTS = (0.2, 0.3, 0.45, 0.6, 0.8, 1.0)
-# A plan's inverse-dynamics torque stays within this share of the limits where its
-# accelerations peak and at PLAN_SAMPLES instants along it (2% for the instants between:
-# seen 2.6% more there). 0.9 (10% for the servo's feedback) left almost every plan late on
-# paper throws: a velocity-matched catch on this arm needs all of J2's torque (the direct
-# mapping's peaks reach 1.0 too). Where no
-# plan does, the on-time one of the least torque is taken if it is within the limits.
+# A plan's inverse-dynamics torque stays within this share of the limits at the end of
+# every phase of its joints' profiles (their accelerations are piecewise linear) and at
+# PLAN_SAMPLES + 1 instants along it; sampled 400 times along each of 1,249 plans, none
+# was more than 0.0001 over the share. What is left is the servo's feedback: 0.9 left
+# almost every plan late on paper throws (a velocity-matched catch on this arm needs all
+# of J2's torque; the direct mapping's peaks reach 1.0 too). Tuned with HOLD_SPEED_MPS
+# (below).
 PLAN_TORQUE_SHARE = 0.98
 PLAN_SAMPLES = 8
-# At most this many instants of a plan are checked (its joints' jerk phases end at up to
-# 7 each, and PLAN_SAMPLES + 1 more).
-PEAK_INSTANTS = 40
+# A plan over the share on some joints is made again with those joints' accelerations
+# scaled by share / torque, the others' kept, at most this many times an effort level.
+CORRECTIONS = 4
 # The relative speed at the catch the hand is taken to hold [m/s]: a candidate whose
-# velocity match, scaled to the speed limits, leaves more is not taken. Tuned by
-# scripts/experiments/tune_intercept.py (paper, late and deflect throws, 20 each; 2026-12-18): on
-# training seed 1001, 1.5 -> 0.533 caught, 3 -> 0.683, 5 -> 0.667, 8 -> 0.617; on
-# validation seed 2001, 3 and 5 tie at 0.633, and the lower is kept. (The judge calls a
+# velocity match, scaled to the speed limits, leaves more is not taken. (The judge calls a
 # first contact under 1.5 m/s velocity-matched; faster ones are impacts the fingers cage.)
+# Tuned with PLAN_TORQUE_SHARE by scripts/experiments/tune_intercept.py (paper, late and
+# deflect throws, 20 each; 2026-12-18; every pair and rate in docs/tuning/intercept.json):
+# on training seed 1001, 1.5 m/s caught at most 0.600; 3 m/s 0.650, 0.733, 0.750 and
+# 5 m/s 0.633, 0.733, 0.733 at shares 0.95, 0.98, 0.995; on validation seed 2001,
+# (3, 0.98) 0.667 against (3, 0.995) 0.650.
 HOLD_SPEED_MPS = 3.0
 # Joint speeds of a catch state stay under this share of the limits (the shield's room).
 CATCH_SPEED_SHARE = 0.95
@@ -207,6 +217,12 @@ class ElbowReach:
         return q, normal, ok
 
 
+def _instants(robot: Robot) -> int:
+    """How many instants of a plan are checked at most: the ends of every joint's seven
+    phases and two of its brake, and PLAN_SAMPLES + 1 more."""
+    return 9 * robot.nq + PLAN_SAMPLES + 1
+
+
 def _rotated(v: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Rows of ``v`` turned about the unit ``axis`` by ``angle`` (one per row), Rodrigues."""
     c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
@@ -225,11 +241,14 @@ class InterceptController(PredictiveController):
             controller's, hand included.
         ball: the ball model the flight is predicted with.
         hold_speed_mps: the relative speed at the catch the hand is taken to hold [m/s].
+        plan_torque_share: a plan's inverse-dynamics torques stay within this share of the
+            torque limits (0 < share <= 1).
         replan_s: re-choose and re-plan at most this often [s] (0: every cycle); between,
             the arm follows the plan, a function of time.
 
     Attributes (for inspection): ``intercept`` (the chosen (t [s], p [m], v [m/s]) or
-    None), ``effort``, ``replans``, ``candidates`` (how many were reachable last cycle).
+    None), ``effort`` (the plan's level of :data:`EFFORTS`, before any correction),
+    ``replans``, ``candidates`` (how many were reachable last cycle).
     """
 
     def __init__(
@@ -239,6 +258,7 @@ class InterceptController(PredictiveController):
         config: ControllerConfig | None = None,
         ball: BallParams = DEFAULT_BALL,
         hold_speed_mps: float = HOLD_SPEED_MPS,
+        plan_torque_share: float = PLAN_TORQUE_SHARE,
         replan_s: float = REPLAN_S,
         q_ready: np.ndarray = Q_READY,
         dt_s: float = 1e-3,
@@ -255,8 +275,13 @@ class InterceptController(PredictiveController):
         if not (math.isfinite(hold_speed_mps) and hold_speed_mps >= 0.0):
             raise InvalidParameter(f"hold_speed_mps must be a speed >= 0, got {hold_speed_mps}")
         self.hold_speed_mps = float(hold_speed_mps)
+        if not (math.isfinite(plan_torque_share) and 0.0 < plan_torque_share <= 1.0):
+            raise InvalidParameter(
+                f"plan_torque_share must be a share in (0, 1], got {plan_torque_share}"
+            )
+        self.plan_torque_share = float(plan_torque_share)
         self.reach = ElbowReach(self.mapping)
-        self._dynamics = BatchDynamics(robot, PEAK_INSTANTS)
+        self._dynamics = BatchDynamics(robot, _instants(robot))
         self.predictor = FlightPredictor(ball, round(HORIZON_S / PREDICT_STEP_S), PREDICT_STEP_S)
         self._speed_limit = CATCH_SPEED_SHARE * robot.qd_max[self.reach.mapped]
         cfg = self.config
@@ -269,6 +294,7 @@ class InterceptController(PredictiveController):
         self.intercept = None
         self.candidates = 0
         self._t_seen_reach = None
+        self._ahead = None
 
     # --- the flight ----------------------------------------------------------------------
 
@@ -287,7 +313,7 @@ class InterceptController(PredictiveController):
 
     def _candidates(self, time_s: float, ball: BallState) -> Candidates | None:
         """The intercepts the arm can take on the flight ahead, soonest first; None: none."""
-        t, p, v = self._flight_ahead(time_s, ball)
+        t, p, v = self._ahead = self._flight_ahead(time_s, ball)
         reach = self.reach
         r2 = np.einsum("ij,ij->i", p - reach.near.o, p - reach.near.o)
         # Ahead, in reach, and before the ball's closest approach to the shoulder.
@@ -379,7 +405,7 @@ class InterceptController(PredictiveController):
 
     def __setstate__(self, state: dict) -> None:
         super().__setstate__(state)
-        self._dynamics = BatchDynamics(self.robot, PEAK_INSTANTS)
+        self._dynamics = BatchDynamics(self.robot, _instants(self.robot))
 
     def _replan(self, time_s, ball, state) -> bool:
         """Choose the intercept on the flight predicted from ``ball`` and plan to it from
@@ -393,16 +419,11 @@ class InterceptController(PredictiveController):
         inp.current_position, inp.current_velocity, inp.current_acceleration = (
             list(x) for x in state
         )
-        self._acc_full = self.robot.tau_max / np.diag(self.robot.mass_matrix(state[0]))
-        inp.max_acceleration = list(self._acc_full)
+        self._levels = self._acceleration_levels(state[0])
+        self._set_accelerations(*self._levels[-1][1:])
         inp.minimum_duration = None
-        margins = [
-            t_k - time_s - self._fastest(q_k, qd_k)
-            for t_k, q_k, qd_k in zip(
-                candidates.t_s.tolist(), candidates.pose, candidates.closest, strict=True
-            )
-        ]
-        if max(margins) < 0.0 and not self._on_time(time_s, candidates):
+        margins = self._margins(time_s, candidates)
+        if max(margins) < 0.0 and not self._on_time(time_s, self._ahead[:2]):
             # Late with every closest velocity match: with the least one the hand holds?
             for k, t_k in enumerate(candidates.t_s.tolist()):
                 held = candidates.least[k]
@@ -425,11 +446,36 @@ class InterceptController(PredictiveController):
             margin = margins[k]
             if not math.isfinite(margin):
                 break
-            if margin < 0.0 and self._on_time(time_s, candidates):
+            if margin < 0.0 and self._on_time(time_s, self._ahead[:2]):
                 return True  # the plan under way still arrives on time: better than late
             if self._plan_to(time_s, candidates, k, on_time=margin >= 0.0):
                 return True
         return self._trajectory is not None
+
+    def _margins(self, time_s, candidates) -> list[float]:
+        """Each candidate's time margin with the input's accelerations [s]."""
+        return [
+            t_k - time_s - self._fastest(q_k, qd_k)
+            for t_k, q_k, qd_k in zip(
+                candidates.t_s.tolist(), candidates.pose, candidates.closest, strict=True
+            )
+        ]
+
+    def _acceleration_levels(self, q) -> list:
+        """The acceleration limits a plan tries, least first: (effort, up, down [rad/s²],
+        each ≥ 0) each, shares (:data:`EFFORTS`) of what each joint's own torque gives it in
+        pose ``q`` against gravity: up to (τ_max − g) / M_ii, down to (τ_max + g) / M_ii (at
+        least a tenth of τ_max / M_ii either way)."""
+        robot = self.robot
+        diagonal, gravity, tau = np.diag(robot.mass_matrix(q)), robot.gravity(q), robot.tau_max
+        up = np.maximum(tau - gravity, 0.1 * tau) / diagonal
+        down = np.maximum(tau + gravity, 0.1 * tau) / diagonal
+        return [(e, e * up, e * down) for e in EFFORTS]
+
+    def _set_accelerations(self, up, down) -> None:
+        """The input's acceleration limits: ``up`` and ``down`` [rad/s²] (magnitudes)."""
+        self._inp.max_acceleration = list(up)
+        self._inp.min_acceleration = list(-down)
 
     def _fastest(self, q_k, qd_k) -> float:
         """The time-optimal duration from the input's state to (q_k, q̇_k) at the highest
@@ -439,43 +485,51 @@ class InterceptController(PredictiveController):
         trajectory, status = self._calculate(inp)
         return trajectory.duration if status in self._ok else math.inf
 
-    def _on_time(self, time_s: float, candidates) -> bool:
+    def _on_time(self, time_s: float, flight) -> bool:
         """Whether the plan under way is still due at its intercept, not after it, and the
-        flight predicted now still passes there (within ``CAGE_M``; ``candidates``: the
-        intercepts on it): a plan is not kept for a ball that no longer comes."""
+        ``flight`` predicted now ((times [s], positions [m])) passes there at its time
+        (within ``CAGE_M``, interpolated): a plan is not kept for a ball that no longer
+        comes."""
         if self._trajectory is None or self.intercept is None:
             return False
         t_int, p_int = self.intercept[0], self.intercept[1]
         end = self._t_start + self._trajectory.duration
         if not (time_s < t_int and end <= t_int + self.dt_s):
             return False
-        nearest = int(np.argmin(np.abs(candidates.t_s - t_int)))
-        return (
-            abs(float(candidates.t_s[nearest]) - t_int) <= PREDICT_STEP_S
-            and float(np.linalg.norm(candidates.p[nearest] - p_int)) <= CAGE_M
-        )
+        t, p = flight
+        if len(t) == 0 or not t[0] <= t_int <= t[-1]:
+            return False
+        there = np.array([np.interp(t_int, t, p[:, i]) for i in range(3)])
+        return float(np.linalg.norm(there - p_int)) <= CAGE_M
 
     def _plan_to(self, time_s, candidates: Candidates, k: int, on_time: bool) -> bool:
         """Plan to candidate ``k``: on time, with the least effort that arrives at its time
-        with its inverse dynamics within ``PLAN_TORQUE_SHARE`` of the torque limits; late,
+        with its inverse dynamics within ``plan_torque_share`` of the torque limits; late,
         as soon as it can within them. Returns whether it planned."""
         t_k, p_k, v_k = float(candidates.t_s[k]), candidates.p[k], candidates.v[k]
         q_k, qd_k = candidates.pose[k], candidates.closest[k]
         inp = self._inp
         inp.target_position, inp.target_velocity = list(q_k), list(qd_k)
         inp.minimum_duration = t_k - time_s if on_time else None
-        # Never below the last plan's effort: a plan continued, not a run-up begun again.
-        efforts = EFFORTS if on_time else EFFORTS[::-1]
+        levels = self._levels if on_time else self._levels[::-1]
         best = None
-        for effort in efforts:
-            inp.max_acceleration = list(effort * self._acc_full)
-            trajectory, status = self._calculate(inp)
-            if status not in self._ok:
-                continue
-            if on_time and time_s + trajectory.duration > t_k + self.dt_s:
-                continue
-            if self._peak_torque(trajectory) <= PLAN_TORQUE_SHARE:
-                best = (trajectory, effort)
+        share = self.plan_torque_share
+        for effort, up, down in levels:
+            for _ in range(CORRECTIONS + 1):
+                self._set_accelerations(up, down)
+                trajectory, status = self._calculate(inp)
+                if status not in self._ok:
+                    break
+                if on_time and time_s + trajectory.duration > t_k + self.dt_s:
+                    break
+                above, below = self._torque_shares(trajectory)
+                if max(above.max(), below.max()) <= share:
+                    best = (trajectory, effort)
+                    break
+                # Over on some joints, one way: that way's accelerations scaled down.
+                up = up * np.minimum(1.0, share / np.maximum(above, 1e-12))
+                down = down * np.minimum(1.0, share / np.maximum(below, 1e-12))
+            if best is not None:
                 break
         if best is None:
             return False
@@ -484,29 +538,31 @@ class InterceptController(PredictiveController):
         self.effort, self.replans = best[1], self.replans + 1
         return True
 
-    def _peak_torque(self, trajectory) -> float:
-        """The plan's largest inverse-dynamics torque as a share of a joint's limit, at the
-        instants its accelerations peak (the ends of every joint's jerk phases: Ruckig's
-        accelerations are piecewise linear) and at ``PLAN_SAMPLES`` instants along it,
-        evaluated together in one compiled call (:class:`BatchDynamics`)."""
+    def _torque_shares(self, trajectory):
+        """The plan's largest inverse-dynamics torque each way, positive and negative, as a
+        share of each joint's limit (two arrays, shape (nq,), ≥ 0), at the instants its
+        accelerations peak (the end of every phase of every joint's profile, its brake's
+        included: Ruckig's accelerations are piecewise linear) and at ``PLAN_SAMPLES + 1``
+        instants along it, evaluated together in one compiled call
+        (:class:`BatchDynamics`)."""
         duration, batch = trajectory.duration, self._dynamics
-        # On a 0.1 ms grid (``round(t, 4)`` is slow), each instant once.
-        times = {
-            math.floor(duration * j / PLAN_SAMPLES * 1e4 + 0.5) for j in range(PLAN_SAMPLES + 1)
-        }
-        end = math.floor(duration * 1e4 + 0.5)
+        # Every phase's end exactly (a phase of jerk changes the acceleration by 10% in
+        # 50 µs: rounded to 0.1 ms, a peak was missed by 5% of the limit), each instant once.
+        times = [duration * j / PLAN_SAMPLES for j in range(PLAN_SAMPLES + 1)]
         for profile in trajectory.profiles[0]:
-            t = profile.brake.duration
-            for phase in profile.t:
+            t = 0.0
+            for phase in (*profile.brake.t, *profile.t):
                 t += phase
-                times.add(min(math.floor(t * 1e4 + 0.5), end))
-        rows = [k * 1e-4 for k in sorted(times)[: batch.n]]
+                times.append(min(t, duration))
+        times.sort()
+        rows = [t for t, before in zip(times, [-1.0, *times], strict=False) if t - before > 1e-9]
         k, n = len(rows), self.robot.nq
         flat = chain.from_iterable(chain.from_iterable(trajectory.at_time(t)[:3] for t in rows))
         states = np.fromiter(flat, float, 3 * n * k).reshape(k, 3, n)
         batch.q[:k], batch.qd[:k], batch.qdd[:k] = states[:, 0], states[:, 1], states[:, 2]
         batch.q[k:], batch.qd[k:], batch.qdd[k:] = states[0, 0], states[0, 1], states[0, 2]
-        return float(np.max(np.abs(batch()) / self.robot.tau_max))
+        tau = batch() / self.robot.tau_max
+        return np.maximum(np.max(tau, axis=0), 0.0), np.maximum(-np.min(tau, axis=0), 0.0)
 
     def _plan_start(self, time_s, q, qd):
         """Where a re-plan starts: the measured joints, with the plan's acceleration now
@@ -518,12 +574,12 @@ class InterceptController(PredictiveController):
 
     def _start_acceleration(self, q, qd, qdd) -> np.ndarray:
         """The acceleration a plan starts from: the last plan's, scaled down where the arm's
-        measured state would need more than ``PLAN_TORQUE_SHARE`` of a torque limit for it
+        measured state would need more than ``plan_torque_share`` of a torque limit for it
         (the plan's start is then within the limits too)."""
         zero = np.zeros(self.robot.nq)
         bias = self.robot.inverse_dynamics(q, qd, zero)
         inertial = self.robot.inverse_dynamics(q, zero, qdd) - self.robot.gravity(q)
-        limit = PLAN_TORQUE_SHARE * self.robot.tau_max
+        limit = self.plan_torque_share * self.robot.tau_max
         scale = 1.0
         for h, m, lim in zip(bias.tolist(), inertial.tolist(), limit.tolist(), strict=True):
             if abs(h + m) > lim:
