@@ -18,16 +18,31 @@ ROOT = Path(__file__).resolve().parents[2]
 PAGE = ROOT / "docs" / "results.md"
 # Each results file: its title, its seed's role, and the command that wrote it.
 SOURCES = {
+    "paper-heldout2-ideal.json": (
+        "Paper throws, ideal vision (issue 28, second measure)",
+        "held out: seed 3155400817, fixed by a written rule before its run and used once "
+        "(docs/seeds.md)",
+        "catchmap compare --controllers direct,direct0,intercept,intercept-oracle,"
+        "predictive,predict-once --n 200 --seed 3155400817 --vision ideal --json "
+        "docs/results/paper-heldout2-ideal.json",
+    ),
+    "paper-heldout2-stereo.json": (
+        "Paper throws, stereo vision (issue 28, second measure)",
+        "held out: seed 3155400817, as above",
+        "catchmap compare --controllers direct,intercept,intercept-oracle,predictive "
+        "--n 100 --seed 3155400817 --vision stereo --json "
+        "docs/results/paper-heldout2-stereo.json",
+    ),
     "paper-heldout-ideal.json": (
-        "Paper throws, ideal vision (issue 28)",
-        "held out: seed 5001, used in neither development nor tuning",
+        "Paper throws, ideal vision (issue 28, first measure: `intercept` as of 8e1915f)",
+        "held out: seed 5001, used in neither development nor tuning; not used again",
         "catchmap compare --controllers direct,direct0,intercept,intercept-oracle,"
         "predictive,predict-once --n 200 --seed 5001 --vision ideal --json "
         "docs/results/paper-heldout-ideal.json",
     ),
     "paper-heldout-stereo.json": (
-        "Paper throws, stereo vision (issue 28)",
-        "held out: seed 5001, used in neither development nor tuning",
+        "Paper throws, stereo vision (issue 28, first measure: `intercept` as of 8e1915f)",
+        "held out: seed 5001, as above",
         "catchmap compare --controllers direct,intercept,intercept-oracle,predictive "
         "--n 100 --seed 5001 --vision stereo --json docs/results/paper-heldout-stereo.json",
     ),
