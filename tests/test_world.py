@@ -144,3 +144,22 @@ def test_throws_and_eval_take_a_family_and_write_traces(tmp_path, capsys):
     capsys.readouterr()
     assert main(["eval", "--throws", str(files), "--scenario", "lob"]) == 1
     assert "--scenario" in capsys.readouterr().err
+
+
+def test_the_thrower_aims_at_its_box_not_at_a_catching_surface():
+    from catchmap.ball.flight import integrate_flight
+    from catchmap.ball.scenarios import SCENARIOS
+
+    robot = Robot()
+    box = np.array(SCENARIOS["thrower"].aim_box)
+    throws = generate_throws(200, seed=7, scenario="thrower", robot=robot)
+    aims = np.array([t.p_aim for t in throws])
+    assert np.all(aims >= box[:, 0]) and np.all(aims <= box[:, 1])
+    # Spread over the whole box, not a surface: each axis's range nearly covered.
+    assert np.all(aims.max(0) - aims.min(0) > 0.9 * (box[:, 1] - box[:, 0]))
+    distance = np.linalg.norm(aims - robot.shoulder_position(), axis=1)
+    assert distance.max() > 1.0 and distance.min() < 0.6, "some beyond reach, some near"
+    # The nominal ball from each release passes through its aim point.
+    for throw in throws[:20]:
+        _, ps, _ = integrate_flight(throw.p_world[0], throw.v_release, 1.5, 1e-4)
+        assert np.min(np.linalg.norm(ps - throw.p_aim, axis=1)) < 2e-3, throw.name

@@ -26,7 +26,7 @@ run() {  # run STUDY ARGS...: one compare, its table and plot in OUT/STUDY, its 
   catchmap compare --seed "$SEED" --vision stereo --resume --out "$OUT/$study" \
     --json "$OUT/$study.json" "$@"
 }
-run card --controllers "$CARD" --families paper,deflect,late,lob,wide,spin,gust,stray --n "$N_CARD"
+run card --controllers "$CARD" --families paper,deflect,late,lob,wide,spin,gust,stray,thrower --n "$N_CARD"
 run fps --controllers "$CURVES" --sweep fps=1000,250,60,30 --n "$N_CURVE"
 run distance --controllers "$CURVES" --sweep distance=2.5,1.6,1.2,0.8 --n "$N_CURVE"
 run latency --controllers "$CURVES" --sweep latency=0.001,0.01,0.03 --n "$N_CURVE"

@@ -34,6 +34,11 @@ class Scenario:
         speed: range of the release speed in [m/s].
         aim_q1, aim_q2: ranges of J1, J2 of the aim point on the catching surface [rad].
         q_alpha: elbow (J4) angle of the catching surface in [rad].
+        aim_box: ((x lo, x hi), (y lo, y hi), (z lo, z hi)) [m]: aim points drawn
+            uniformly in this box of space instead of on the catching surface (a thrower
+            who aims at the space in front of the arm, not at any controller's surface;
+            some of its points the arm cannot reach); None: on the surface. A release
+            speed too low to reach its aim point is raised to 1.05× the least that does.
         high_arc: aim on the high arc (a lob) rather than the low one.
         mismatch: the real ball's spread about the nominal one, as fractions: (drag
             coefficient, mass, radius), each drawn uniformly in ±spread.
@@ -73,6 +78,7 @@ class Scenario:
     rate_hz: float = 1000.0
     x_end: float = -0.5
     stray: bool = False
+    aim_box: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] | None = None
 
     def __post_init__(self) -> None:
         ranges = ("release_x", "release_y", "release_z", "speed", "aim_q1", "aim_q2")
@@ -81,6 +87,10 @@ class Scenario:
             lo, hi = getattr(self, name)
             if not lo <= hi:
                 raise InvalidParameter(f"scenario range {name} must have low <= high")
+        if self.aim_box is not None and not (
+            len(self.aim_box) == 3 and all(lo <= hi for lo, hi in self.aim_box)
+        ):
+            raise InvalidParameter("scenario aim_box must be three ranges (x, y, z), low <= high")
         if self.speed[0] <= 0 or self.rate_hz <= 0:
             raise InvalidParameter("scenario speed and rate must be positive")
         if not all(0 <= m < 1 for m in self.mismatch):
@@ -112,6 +122,18 @@ SCENARIOS: dict[str, Scenario] = {
         high_arc=True,
     ),
     "stray": Scenario(name="stray", stray=True),
+    # Aimed at a box of space in front of the arm, not at its catching surface: from the
+    # shoulder (0, 0, 0.846 m), x 0-1.2 m ahead, 0.9 m to either side, 0.45 m below it to
+    # 0.85 m above; the arm reaches 0.96 m from the shoulder (ElbowReach.r_max), so the
+    # box's far corners are out of its reach.
+    "thrower": Scenario(
+        name="thrower",
+        release_x=(2.5, 3.5),
+        release_y=(-0.6, 0.6),
+        release_z=(1.2, 2.0),
+        speed=(6.0, 12.0),
+        aim_box=((0.0, 1.2), (-0.9, 0.9), (0.4, 1.7)),
+    ),
 }
 DEFAULT_SCENARIO = SCENARIOS["paper"]
 
@@ -286,16 +308,15 @@ def generate_throws(
     rngs = [np.random.default_rng([seed, k]) for k in range(n)]
     draws = np.array([r.random(6) for r in rngs])
     extra = np.array([r.random(12) for r in rngs])
+    more = np.array([r.random() for r in rngs])  # drawn last: the other draws unchanged
     p_release = np.stack(
         [_span(sc.release_x, draws[:, 0]), _span(sc.release_y, draws[:, 1])]
         + [_span(sc.release_z, draws[:, 2])],
         axis=1,
     )
     speed = _span(sc.speed, draws[:, 3])
-    p_aim = catch_surface_point(
-        robot, _span(sc.aim_q1, draws[:, 4]), _span(sc.aim_q2, draws[:, 5]), sc.q_alpha
-    )
-    if sc.high_arc:
+    p_aim = _aim_points(sc, robot, draws[:, 4], draws[:, 5], more)
+    if sc.high_arc or sc.aim_box is not None:
         speed = np.maximum(speed, 1.05 * min_speed(p_release, p_aim, ball.gravity))
     v_release = aim_velocity(p_release, p_aim, speed, ball, high_arc=sc.high_arc)
     dt = 1.0 / sc.rate_hz
@@ -313,6 +334,15 @@ def generate_throws(
         for k in range(n)
     ]
     return _sampled(sc, seed, plans, extra, duration, dt, robot.shoulder_position())
+
+
+def _aim_points(sc: Scenario, robot, u1, u2, u3) -> np.ndarray:
+    """The aim points [m], shape (b, 3): in the family's box, or on the catching surface
+    (J1, J2 from ``u1``, ``u2``; ``u3`` unused there)."""
+    if sc.aim_box is None:
+        return catch_surface_point(robot, _span(sc.aim_q1, u1), _span(sc.aim_q2, u2), sc.q_alpha)
+    (x, y, z) = sc.aim_box
+    return np.stack([_span(x, u1), _span(y, u2), _span(z, u3)], axis=1)
 
 
 def _plan(sc, ball, u, release, p_aim, t_aim, v_nominal, dt) -> Throw:

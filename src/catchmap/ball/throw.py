@@ -61,7 +61,8 @@ class Throw:
         t_s: sample times in [s], shape (n,), strictly increasing.
         p_world: ball centre in [m], shape (n, 3); a row of NaN marks a missing sample.
         name: a label (file stem, or ``seed-index`` for generated throws).
-        p_aim: the point of the catching surface the throw was aimed at in [m], shape (3,),
+        p_aim: the point the throw was aimed at in [m] (on the catching surface, or in the
+            family's aim box), shape (3,),
             or None for recorded throws.
         v_release: the ball's velocity at ``t_s[0]`` in [m/s], shape (3,), for generated
             throws (which the simulation flies by their dynamics); None for recorded ones
