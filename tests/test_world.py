@@ -163,3 +163,24 @@ def test_the_thrower_aims_at_its_box_not_at_a_catching_surface():
     for throw in throws[:20]:
         _, ps, _ = integrate_flight(throw.p_world[0], throw.v_release, 1.5, 1e-4)
         assert np.min(np.linalg.norm(ps - throw.p_aim, axis=1)) < 2e-3, throw.name
+
+
+@pytest.mark.parametrize(
+    "box",
+    [
+        ((0, 1, 2), (0, 1), (0, 1)),
+        ((0,), (0, 1), (0, 1)),
+        "abc",
+        5,
+        ((0, "x"), (0, 1), (0, 1)),
+        ((0, float("inf")), (0, 1), (0, 1)),
+        ((1, 0), (0, 1), (0, 1)),
+        ((0, 3.0), (0, 1), (0, 1)),  # not ahead of the release
+    ],
+)
+def test_an_aim_box_that_is_not_three_ranges_ahead_is_refused(box):
+    from catchmap.ball.scenarios import Scenario
+    from catchmap.errors import InvalidParameter
+
+    with pytest.raises(InvalidParameter, match="aim_box"):
+        Scenario(name="odd", aim_box=box)

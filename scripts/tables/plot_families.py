@@ -44,7 +44,7 @@ def main() -> None:
             ax.set_ylim((0.0, 2.4) if y == 2 else (-1.0, 1.0))
             ax.grid(alpha=0.3)
     fig.suptitle(
-        "A few flights of each family (side view above, top view below; the thrower at "
+        "A few flights of each family (side view above, top view below; throws come from "
         "+x, the arm's shoulder ■, hand ▲; × a deflection; dots: where the ball is first seen)"
     )
     fig.tight_layout()

@@ -1,7 +1,9 @@
-"""Seeded throw families (the paper's and beyond), aimed with drag at the catching surface."""
+"""Seeded throw families (the paper's and beyond), aimed with drag at the catching surface or,
+``thrower``, at a box of space in front of the arm."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -24,9 +26,10 @@ class Scenario:
 
     Release points and speeds are drawn uniformly from the ranges below; each throw is
     aimed, with the nominal ball's drag, at a point of the catching surface: the catch point
-    l(q) with the elbow at ``q_alpha``, J3 at 0 and J1, J2 drawn from their ranges. The
-    real ball then differs from the nominal one and may be disturbed; the simulation flies
-    what really happens.
+    l(q) with the elbow at ``q_alpha``, J3 at 0 and J1, J2 drawn from their ranges; or,
+    where ``aim_box`` is set, at a point drawn in that box (``aim_q1``, ``aim_q2`` and
+    ``q_alpha`` then unused). The real ball then differs from the nominal one and may be
+    disturbed; the simulation flies what really happens.
 
     Attributes:
         name: the family's name.
@@ -38,7 +41,8 @@ class Scenario:
             uniformly in this box of space instead of on the catching surface (a thrower
             who aims at the space in front of the arm, not at any controller's surface;
             some of its points the arm cannot reach); None: on the surface. A release
-            speed too low to reach its aim point is raised to 1.05× the least that does.
+            speed too low to reach its aim point is raised to 1.05× the least that reaches
+            it without drag.
         high_arc: aim on the high arc (a lob) rather than the low one.
         mismatch: the real ball's spread about the nominal one, as fractions: (drag
             coefficient, mass, radius), each drawn uniformly in ±spread.
@@ -87,14 +91,29 @@ class Scenario:
             lo, hi = getattr(self, name)
             if not lo <= hi:
                 raise InvalidParameter(f"scenario range {name} must have low <= high")
-        if self.aim_box is not None and not (
-            len(self.aim_box) == 3 and all(lo <= hi for lo, hi in self.aim_box)
-        ):
-            raise InvalidParameter("scenario aim_box must be three ranges (x, y, z), low <= high")
+        if self.aim_box is not None:
+            object.__setattr__(self, "aim_box", _box(self.aim_box, self.release_x[0]))
         if self.speed[0] <= 0 or self.rate_hz <= 0:
             raise InvalidParameter("scenario speed and rate must be positive")
         if not all(0 <= m < 1 for m in self.mismatch):
             raise InvalidParameter("scenario mismatch spreads must lie in [0, 1)")
+
+
+def _box(box, release_x: float) -> tuple:
+    """``box`` as three (low, high) ranges of floats, each finite with low <= high, its x
+    below ``release_x`` (the aim ahead of the release)."""
+    try:
+        ranges = tuple((float(lo), float(hi)) for lo, hi in box)
+    except (TypeError, ValueError):
+        ranges = ()
+    finite = all(math.isfinite(x) for pair in ranges for x in pair)
+    if len(ranges) != 3 or not finite or not all(lo <= hi for lo, hi in ranges):
+        raise InvalidParameter(
+            f"scenario aim_box must be three finite ranges (x, y, z) [m], low <= high; got {box!r}"
+        )
+    if ranges[0][1] >= release_x:
+        raise InvalidParameter("scenario aim_box must lie ahead of the release (x below release_x)")
+    return ranges
 
 
 # The families of `catchmap eval --scenario NAME` (docs/world.md, "Flight families").
@@ -124,8 +143,8 @@ SCENARIOS: dict[str, Scenario] = {
     "stray": Scenario(name="stray", stray=True),
     # Aimed at a box of space in front of the arm, not at its catching surface: from the
     # shoulder (0, 0, 0.846 m), x 0-1.2 m ahead, 0.9 m to either side, 0.45 m below it to
-    # 0.85 m above; the arm reaches 0.96 m from the shoulder (ElbowReach.r_max), so the
-    # box's far corners are out of its reach.
+    # 0.85 m above; the arm reaches 0.96 m from the shoulder (ElbowReach.r_max), so about
+    # half of the box (46% of its volume) is out of its reach.
     "thrower": Scenario(
         name="thrower",
         release_x=(2.5, 3.5),
