@@ -50,9 +50,10 @@ Every cycle, from the ball state it is given:
 
 ``intercept-oracle`` is the same controller fed the true flight instead of the estimator
 (:meth:`InterceptController.observe_flight`, called by
-:func:`catchmap.evaluation.episode.simulate`): no estimation or prediction error, the
-upper bound of predict-then-plan on this arm. It is an analysis controller, not one a robot
-can run: it reads the simulator's truth.
+:func:`catchmap.evaluation.episode.simulate`): no estimation or prediction error, meant as
+the upper bound of predict-then-plan on this arm (measured, it is not one on every family:
+the same planner given the truth chooses differently, not always better; docs, Rivals). It
+is an analysis controller, not one a robot can run: it reads the simulator's truth.
 """
 
 from __future__ import annotations
@@ -623,8 +624,9 @@ class InterceptOracle(InterceptController):
     """``intercept-oracle``: :class:`InterceptController` fed the throw's true flight
     (:meth:`observe_flight`) instead of the ball state it is given: the true state now, the
     true flight ahead (its real ball, spin, gust and deflection included). It starts when
-    the cameras first have the ball, as the intercept does. An analysis controller: the
-    upper bound of predict-then-plan on this arm, not one a robot can run."""
+    the cameras first have the ball, as the intercept does. An analysis controller, meant
+    as the upper bound of predict-then-plan on this arm (not one on every family, measured),
+    not one a robot can run."""
 
     def __init__(self, *args, **kwargs) -> None:
         self._truth: FlightStates | None = None

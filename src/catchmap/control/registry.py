@@ -12,8 +12,8 @@ shares, hand timing) — and returns a :class:`catchmap.control.types.Controller
 - ``intercept``: predict-then-plan as the field builds it, the intercept chosen anywhere
   in reach on the predicted flight, plans checked by inverse dynamics
   (:class:`catchmap.control.intercept.InterceptController`).
-- ``intercept-oracle``: the same fed the true flight, its upper bound (an analysis
-  controller: it reads the simulator's truth).
+- ``intercept-oracle``: the same fed the true flight, meant as its upper bound (an
+  analysis controller: it reads the simulator's truth).
 
 Every one of them takes the same :class:`ControllerConfig`: the same servo gains, limits'
 shares and hand (closing lead, on-palm catch, follow-through, brake).
