@@ -29,9 +29,9 @@ Every cycle, from the ball state it is given:
    has that margin, the most (the least late): always the best reachable intercept, no
    give-up timer while a plan is due (the catch is given up when the predicted flight
    has left the reach, no plan due, for ``lost_ball_s``). Late, a plan arrives as soon
-   as its torque allows. Where no new plan is on time,
-   the plan under way is kept while it is (while the flight predicted now passes its
-   point at its time, within ``CAGE_M``).
+   as its torque allows. Where no new plan is on time, the plan under way is kept while
+   it is (while the flight predicted now passes its point at its time, within
+   ``CAGE_M``).
 3. **How to move:** a Ruckig trajectory from the *measured* joints (and the plan's
    acceleration) to the catch state, arriving at ``t_k``. Its acceleration limits: the
    least share (:data:`EFFORTS`) of what each joint's own torque gives it against gravity
@@ -85,8 +85,9 @@ PREDICT_STEP_S = 4e-3
 EFFORTS = (0.2, 0.3, 0.45, 0.6, 0.8, 1.0)
 # A plan's inverse-dynamics torque stays within this share of the limits at the end of
 # every phase of its joints' profiles (their accelerations are piecewise linear) and at
-# PLAN_SAMPLES + 1 instants along it; sampled 400 times along each of 1,249 plans, none
-# was more than 0.0001 over the share. What is left is the servo's feedback: 0.9 left
+# PLAN_SAMPLES + 1 instants along it; sampled 400 times along each of 1,727 plans, the
+# largest was 0.0007 over the share (scripts/experiments/plan_torque_dense.py). What is
+# left is the servo's feedback: 0.9 left
 # almost every plan late on paper throws (a velocity-matched catch on this arm needs all
 # of J2's torque; the direct mapping's peaks reach 1.0 too). Tuned with HOLD_SPEED_MPS
 # (below).
