@@ -19,7 +19,7 @@ from catchmap.evaluation import campaign
 from catchmap.evaluation.campaign import evaluate_many
 from catchmap.evaluation.record import ThrowRecord, record_dict, record_from_dict
 
-EVAL = ["eval", "--seed", "4", "--vision", "ideal", "--workers", "1"]
+EVAL = ["eval", "--scenario", "paper", "--seed", "4", "--vision", "ideal", "--workers", "1"]
 
 
 def _refuse_constant(name):

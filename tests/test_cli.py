@@ -62,6 +62,9 @@ def test_user_errors_are_one_line_and_exit_non_zero(tmp_path, capsys):
         (["eval", "--vision", "stereo", "--fps", "10"], "--fps"),
         (["eval", "--vision", "ideal", "--pixel-noise", "0.1"], "--vision ideal"),
         (["eval", "--vision", "ideal", "--distractor"], "--vision ideal"),
+        (["eval", "--lens-k1", "0.9"], "--lens-k1"),
+        (["eval", "--distortion-error", "-0.1"], "--distortion-error"),
+        (["eval", "--vision", "ideal", "--lens-k2", "0.01"], "--vision ideal"),
         (["eval", "--json", "/nonexistent-folder/e.json"], "--json"),
     ],
 )
@@ -78,3 +81,19 @@ def test_n_with_throws_is_refused(tmp_path, capsys):
     write_throw(tmp_path / "a.csv", generate_throws(1, seed=0)[0])
     assert main(["eval", "--throws", str(tmp_path), "--n", "5"]) == 1
     assert "--n" in capsys.readouterr().err
+
+
+def test_eval_generates_the_thrower_family_when_none_is_named(tmp_path, capsys):
+    """Issue 29: `eval`'s default throws are aimed at no controller's surface; `compare`
+    keeps the paper's."""
+    from catchmap.ball.scenarios import generate_throws
+
+    out = tmp_path / "e.json"
+    argv = ["eval", "--n", "2", "--seed", "5", "--vision", "ideal", "--workers", "1"]
+    assert main([*argv, "--json", str(out)]) == 0
+    assert "thrower family, seed 5" in capsys.readouterr().out
+    doc = json.loads(out.read_text())
+    assert doc["scenario"] == "thrower"
+    names = [t.name for t in generate_throws(2, seed=5, scenario="thrower")]
+    assert [r["name"] for r in doc["throws"]] == names
+    assert names != [t.name for t in generate_throws(2, seed=5, scenario="paper")]

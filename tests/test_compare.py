@@ -32,7 +32,7 @@ def test_paired_counts_are_throw_by_throw():
 
 
 def test_direct_gives_the_same_records_through_compare_as_through_eval(tmp_path, capsys):
-    args = ["--n", "3", "--seed", "9", "--vision", "ideal", "--workers", "1"]
+    args = ["--scenario", "paper", "--n", "3", "--seed", "9", "--vision", "ideal", "--workers", "1"]
     out = tmp_path / "cmp"
     assert (
         main(

@@ -47,6 +47,7 @@ CASES = [
     ("paper", {}),
     ("wide", dict(clutter=0.3, distractor=True, frame_loss=0.1)),
     ("deflect", dict(rate_hz=500, blur_samples=5, supersample=3, threshold=0.35, window_px=5)),
+    ("lob", dict(lens_k1=0.15, lens_k2=-0.04, distortion_error=0.2)),
 ]
 
 

@@ -495,3 +495,19 @@ def test_no_hostile_results_file_runs_script_in_the_browser(campaign, browser, t
         assert page.locator("#throws").get_attribute("data-rows") == str(rows), name
         assert page.locator("#throws tbody tr").count() == rows, name
         page.close()
+
+
+def test_the_camera_settings_of_a_stereo_study_are_read_back():
+    """Issue 29: a file holding the lens's settings (the published distortion curve) is
+    read with them; one from before the camera knobs, as made without them."""
+    from catchmap.outputs.results_file import _Check, load_results
+    from catchmap.perception.stereo import VisionConfig
+
+    load_results(Path(__file__).parents[1] / "docs/results/sensing/distortion.json")
+    now = _Check("x").vision_config(vars(VisionConfig()), "vision_config")
+    assert (now["lens_k1"], now["distortion_error"]) == (-0.1, 0.02)
+    old = {k: v for k, v in vars(VisionConfig()).items() if k not in ("lens_k1", "lens_k2")}
+    for key in ("calibration_deg", "distortion_error", "frame_jitter_s"):
+        del old[key]
+    before = _Check("x").vision_config(old, "vision_config")
+    assert before["lens_k1"] == before["calibration_deg"] == before["frame_jitter_s"] == 0.0

@@ -75,6 +75,9 @@ def test_joint_settings_out_of_range_are_refused_in_one_line(fields):
         {"calibration_mm": -1.0},
         {"focal_error": 0.5},
         {"frame_jitter_s": -1e-6},
+        {"lens_k1": math.nan},
+        {"lens_k2": 0.7},
+        {"distortion_error": -0.01},
     ],
 )
 def test_camera_errors_out_of_range_are_refused_in_one_line(fields):
@@ -167,13 +170,10 @@ def test_the_calibration_error_moves_the_real_cameras_not_the_model():
     """The triangulation's cameras are the scene's; the real ones are off by exactly the
     configured angle, distance and focal factor, in directions fixed by the seed."""
     sim = Simulation()
-    exact = StereoVision(sim, VisionConfig(calibration_deg=0, calibration_mm=0, focal_error=0))
-    vision = StereoVision(
-        sim, VisionConfig(calibration_deg=0.5, calibration_mm=2.0, focal_error=0.01)
-    )
-    again = StereoVision(
-        sim, VisionConfig(calibration_deg=0.5, calibration_mm=2.0, focal_error=0.01)
-    )
+    exact = StereoVision(sim, _lens_only(lens_k1=0.0))
+    error = dict(calibration_deg=0.5, calibration_mm=2.0, focal_error=0.01, lens_k1=0.0)
+    vision = StereoVision(sim, VisionConfig(**error))
+    again = StereoVision(sim, VisionConfig(**error))
     for model, real, reference, twin in zip(
         vision.cameras, vision.real_cameras, exact.cameras, again.real_cameras, strict=True
     ):
@@ -239,3 +239,109 @@ def test_jitter_and_calibration_change_the_measurements_not_the_ball():
     n = min(len(a), len(b))
     shift = np.linalg.norm(a[:n] - b[:n], axis=1)
     assert n > 50 and 1e-4 < np.median(shift) < 0.05
+
+
+def _lens_only(**lens) -> VisionConfig:
+    return VisionConfig(calibration_deg=0, calibration_mm=0, focal_error=0, **lens)
+
+
+def test_the_lens_distorts_the_real_images_and_the_model_corrects_them():
+    """The real cameras have the configured lens, the model's is off by the error; the
+    lens moves a point by k1 r² + k2 r⁴ of its radius; the exact model undoes it to
+    rounding and an imperfect one leaves the residual the coefficients' error gives."""
+    sim = Simulation()
+    vision = StereoVision(sim, _lens_only(lens_k1=-0.2, lens_k2=0.03, distortion_error=0.1))
+    for real, model in zip(vision.real_cameras, vision.cameras, strict=True):
+        assert (real.k1, real.k2) == (-0.2, 0.03)
+        sign = model.k1 / real.k1 - 1  # the error's sign, drawn once for this camera
+        assert abs(sign) == pytest.approx(0.1) and model.k2 / real.k2 - 1 == pytest.approx(sign)
+        corner = (real.cx + 60.0, real.cy - 50.0)
+        u, v, scale = real.distort(*corner)
+        x, y = 60.0 / real.f, -50.0 / real.f
+        r2 = x * x + y * y
+        assert scale == pytest.approx(1 - 0.2 * r2 + 0.03 * r2 * r2, rel=1e-14)
+        assert (u - real.cx, v - real.cy) == pytest.approx((60.0 * scale, -50.0 * scale))
+        assert np.linalg.norm(np.subtract((u, v), corner)) > 3.0  # the lens moved it
+        np.testing.assert_allclose(real.undistort((u, v)), corner, atol=1e-9)
+        residual = np.linalg.norm(model.undistort((u, v)) - corner)
+        shift = np.linalg.norm(np.subtract((u, v), corner))
+        assert 0.05 * shift < residual < 0.2 * shift  # about the model's 10% error
+
+
+def test_the_lens_moves_the_imaged_ball_and_the_correction_brings_it_back():
+    """A ball far off the optical axis: its disc moves by the lens, and the triangulated
+    point from the corrected centroids is the ball's (the lens alone, no error)."""
+    from catchmap.perception.image import projected_disc
+    from catchmap.perception.triangulation import triangulate
+
+    sim = Simulation()
+    plain = StereoVision(sim, _lens_only(lens_k1=0.0))
+    lens = StereoVision(sim, _lens_only(lens_k1=-0.15, distortion_error=0.0))
+    ball = np.array([0.7, 0.3, 0.6])  # 30-40 px off both cameras' axes
+    discs = [projected_disc(cam, ball, 0.04) for cam in lens.real_cameras]
+    pinhole = [projected_disc(cam, ball, 0.04) for cam in plain.real_cameras]
+    assert (
+        min(np.hypot(a[0] - b[0], a[1] - b[1]) for a, b in zip(discs, pinhole, strict=True)) > 0.4
+    )
+    uvs = [cam.undistort(d[:2]) for cam, d in zip(lens.cameras, discs, strict=True)]
+    point, _ = triangulate(lens.cameras, uvs)
+    np.testing.assert_allclose(point, ball, atol=1e-9)
+    raw, _ = triangulate(lens.cameras, [np.array(d[:2]) for d in discs])
+    assert np.linalg.norm(raw - ball) > 1e-3  # uncorrected, the point would be off
+
+
+def test_rendered_images_are_a_pinholes_and_the_model_holds_the_residual():
+    """MuJoCo renders a pinhole's image: the real cameras have no lens, the model's lens is
+    the coefficients' error alone, of the sign the rasterized rig's model has."""
+    sim = Simulation()
+    lens = _lens_only(lens_k1=-0.2, lens_k2=0.03, distortion_error=0.1)
+    rendered = StereoVision(sim, lens, mode="rendered")
+    rasterized = StereoVision(sim, lens)
+    try:
+        for real, model, other in zip(
+            rendered.real_cameras, rendered.cameras, rasterized.cameras, strict=True
+        ):
+            assert (real.k1, real.k2) == (0.0, 0.0)
+            # The residual of the correction, real minus model, is the same in both modes.
+            assert 0.0 - model.k1 == pytest.approx(-0.2 - other.k1, abs=1e-15)
+            assert 0.0 - model.k2 == pytest.approx(0.03 - other.k2, abs=1e-15)
+    finally:
+        rendered.close()
+
+
+def test_a_point_past_the_lens_fold_is_not_imaged():
+    """Past the radial map's fold the polynomial would draw a far-off-axis point back
+    inside the image: it is outside the lens's field, no disc."""
+    from catchmap.perception.image import projected_disc
+
+    vision = StereoVision(Simulation(), _lens_only(lens_k1=0.3, lens_k2=-0.3))
+    cam = vision.real_cameras[0]
+    assert 0.0 < cam.fold_r2 < 2.0 and not cam.lens_folds()
+    inside = math.sqrt(cam.fold_r2) * 0.9
+    beyond = math.sqrt(cam.fold_r2) * 1.1
+    for r, seen in ((inside, True), (beyond, False)):
+        ray = cam.R.T @ np.array([r, 0.0, 1.0])  # r off the axis, 1 m deep
+        disc = projected_disc(cam, cam.c + ray, 0.04)
+        assert (disc is not None) == seen
+
+
+def test_a_lens_that_folds_the_image_is_refused_in_one_line():
+    with pytest.raises(InvalidParameter) as err:
+        StereoVision(Simulation(), VisionConfig(lens_k1=-0.45))
+    assert "\n" not in str(err.value) and "folds" in str(err.value)
+
+
+def test_a_rig_that_cannot_be_built_in_a_worker_ends_the_campaign_in_one_line(tmp_path):
+    """The pool's initializer raising started a new worker for ever (a hang): now the
+    first throw says why, and nothing is written."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "e.json"
+    argv = ["eval", "--n", "3", "--lens-k1", "-0.45", "--workers", "2", "--json", str(out)]
+    run = subprocess.run(
+        [sys.executable, "-m", "catchmap", *argv], capture_output=True, text=True, timeout=300
+    )
+    last = run.stderr.replace("\r", "\n").strip().splitlines()[-1]
+    assert run.returncode == 1 and last.startswith("catchmap eval: error: lens distortion")
+    assert not out.exists()

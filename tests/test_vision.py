@@ -68,6 +68,7 @@ def test_fast_and_rendered_centroids_agree(sim):
     import mujoco
 
     exact = dict(calibration_deg=0.0, calibration_mm=0.0, focal_error=0.0, frame_jitter_s=0.0)
+    exact.update(lens_k1=0.0)  # MuJoCo renders a pinhole's image
     fast = StereoVision(sim, VisionConfig(pixel_noise=0.0, **exact))
     rendered = StereoVision(sim, VisionConfig(**exact), mode="rendered")
     throw = generate_throws(1, seed=3)[0]

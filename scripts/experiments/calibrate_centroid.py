@@ -44,9 +44,12 @@ def main() -> None:
                 p, v = frames[round((m.t_s + vision._mid_exposure) * 1e6)]
                 for k, uv in enumerate(m.uv):
                     if uv is not None:
-                        cam = vision.cameras[k]
-                        errors[k].append(np.asarray(uv) - cam.project(p - v * exposure / 2)[0])
-                        at_end[k].append(np.asarray(uv) - cam.project(p)[0])
+                        # The detector's own error: against the real camera that formed
+                        # the image, its lens undone exactly (not the calibration's model).
+                        cam = vision.real_cameras[k]
+                        seen = cam.undistort(uv)
+                        errors[k].append(seen - cam.project(p - v * exposure / 2)[0])
+                        at_end[k].append(seen - cam.project(p)[0])
                 if m.p is not None:
                     rms.append(m.rms_px)
             command = controller.step(t, rig.sensor.estimator.state_at(t), JointState(q, qd))

@@ -52,6 +52,9 @@ _VISION_FLAGS = {
     "calibration_mm": ("--calibration-mm", "calibration_mm", 0.0, 100.0),
     "focal_error": ("--focal-error", "focal_error", 0.0, 0.2),
     "frame_jitter": ("--frame-jitter", "frame_jitter_s", 0.0, 0.001),
+    "lens_k1": ("--lens-k1", "lens_k1", -0.5, 0.5),
+    "lens_k2": ("--lens-k2", "lens_k2", -0.5, 0.5),
+    "distortion_error": ("--distortion-error", "distortion_error", 0.0, 0.5),
 }
 
 

@@ -31,10 +31,14 @@ from catchmap.cli.flags import (
 from catchmap.errors import CatchmapError, Interrupted
 from catchmap.files import write_json
 
+# The family `eval` generates when none is named: aimed at no controller's surface (issue
+# 29); `compare` and `demo` keep the paper's.
+DEFAULT_SCENARIO = "thrower"
+
 
 def _add_eval(sub) -> None:
     ev = sub.add_parser("eval", help="Monte Carlo catching over generated or recorded throws")
-    _add_throw_source(ev)
+    _add_throw_source(ev, default_scenario=DEFAULT_SCENARIO)
     _add_controller(ev)
     ev.add_argument("--trace", type=_path, help="write each throw's simulated ball here (CSV)")
     ev.add_argument("--json", type=_path, help="write the summary and every throw's record here")
@@ -63,6 +67,8 @@ def _eval(args: argparse.Namespace) -> None:
 
     _checked_backend(args)
     _throw_source(args)
+    if args.throws is None and args.scenario is None:
+        args.scenario = DEFAULT_SCENARIO
     vision_config = _vision_config(args)
     joint_config = _joint_config(args)
     workers = _checked_counts(args)
@@ -103,7 +109,7 @@ def _eval(args: argparse.Namespace) -> None:
         )
     except KeyboardInterrupt:
         raise Interrupted(_interrupted(stream, len(throws))) from None
-    source = args.throws or f"{args.scenario or 'paper'} family, seed {args.seed}"
+    source = args.throws or f"{args.scenario} family, seed {args.seed}"
     print(
         f"controller {args.controller}, profile {args.profile}, vision {args.vision}, "
         f"{len(throws)} throws ({source})"

@@ -32,13 +32,17 @@ def _add_vision(parser) -> None:
     )
 
 
-def _add_scenario(parser) -> None:
+def _add_scenario(parser, default: str = "paper") -> None:
     from catchmap.ball.scenarios import SCENARIOS
 
+    said = {
+        "paper": "paper, the paper's throws",
+        "thrower": "thrower, released in front of the arm and aimed at no catching surface",
+    }
     parser.add_argument(
         "--scenario",
         choices=list(SCENARIOS),
-        help="family of generated throws (default: paper, the paper's throws)",
+        help=f"family of generated throws (default: {said.get(default, default)})",
     )
 
 
@@ -61,7 +65,9 @@ def _add_report_flag(parser) -> None:
     )
 
 
-def _add_throw_source(parser) -> None:
+def _add_throw_source(parser, default_scenario: str = "paper") -> None:
+    """--n, --seed, --profile, --throws, --scenario (its help saying ``default_scenario``,
+    which the command sets), --mapping."""
     parser.add_argument("--n", type=int, help="number of generated throws (default 100)")
     parser.add_argument(
         "--seed", type=int, help="seed of the generated throws (default 2; not with --throws)"
@@ -70,7 +76,7 @@ def _add_throw_source(parser) -> None:
     parser.add_argument(
         "--throws", type=_path, help="throw file or folder instead of generated ones"
     )
-    _add_scenario(parser)
+    _add_scenario(parser, default_scenario)
     parser.add_argument("--mapping", type=_path, help="mapping file (default: the shipped one)")
 
 
@@ -152,6 +158,19 @@ def _add_camera_flags(parser) -> None:
         "--focal-error",
         type=float,
         help="each camera's focal length error, a fraction (default 0.001)",
+    )
+    parser.add_argument(
+        "--lens-k1",
+        type=float,
+        help="the lenses' radial distortion k1, OpenCV's (default -0.1: a mild barrel)",
+    )
+    parser.add_argument(
+        "--lens-k2", type=float, help="the lenses' radial distortion k2 (default 0)"
+    )
+    parser.add_argument(
+        "--distortion-error",
+        type=float,
+        help="the calibration's lens coefficients' error, a fraction (default 0.02)",
     )
     parser.add_argument(
         "--frame-jitter",

@@ -89,7 +89,10 @@ def _init_worker(rig_options: dict, keep_trace: bool, parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _end_with(parent)
-    _WORKER["runner"] = Runner(rig_options, keep_trace)
+    try:
+        _WORKER["runner"] = Runner(rig_options, keep_trace)
+    except Exception as exc:  # the pool would start a new worker for ever: report it
+        _WORKER["error"] = exc
 
 
 def _end_with(parent: int) -> None:
@@ -113,6 +116,8 @@ def _end_with(parent: int) -> None:
 def _run_one(throw: Throw) -> Finished:
     if os.getppid() != _WORKER["parent"]:
         os._exit(0)  # the parent is gone: nobody will read this throw
+    if "error" in _WORKER:
+        raise _WORKER["error"]  # the rig could not be built: the parent says why
     return _WORKER["runner"].run(throw)
 
 

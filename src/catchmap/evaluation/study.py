@@ -28,6 +28,7 @@ SWEEPS: dict[str, tuple[str, str, float, float]] = {
     "distance": ("m", "first seen at, from the shoulder [m] (late family)", 0.5, 3.0),
     "calibration": ("deg", "camera calibration error, rotation [deg]", 0.0, 10.0),
     "jitter": ("s", "frame timing jitter, standard deviation [ms]", 0.0, 0.001),
+    "distortion": ("-", "lens model's coefficient error [fraction]", 0.0, 0.5),
     "delay": ("s", "actuation delay [ms]", 0.0, 0.05),
     "filter": ("rad/s", "joint velocity filter corner [rad/s]", 10.0, 1e5),
 }
@@ -38,6 +39,7 @@ CAMERA_SWEEPS = {
     "latency": "latency",
     "calibration": "calibration_deg",
     "jitter": "frame_jitter",
+    "distortion": "distortion_error",
 }
 JOINT_SWEEPS = {"delay": "actuation_delay", "filter": "velocity_filter"}
 # Sweeps plotted in milliseconds, and on a log axis.

@@ -62,7 +62,22 @@ VISION_BOUNDS = {
     "calibration_mm": (0.0, 100.0),
     "focal_error": (0.0, 0.2),
     "frame_jitter_s": (0.0, 0.001),
+    "lens_k1": (-0.5, 0.5),
+    "lens_k2": (-0.5, 0.5),
+    "distortion_error": (0.0, 0.5),
 }
+
+# The camera knobs added after the first results files (issue 29): a file without them
+# was made without them (a pinhole's images, no calibration error, no jitter).
+_LATER_CAMERA_KNOBS = (
+    "calibration_deg",
+    "calibration_mm",
+    "focal_error",
+    "frame_jitter_s",
+    "lens_k1",
+    "lens_k2",
+    "distortion_error",
+)
 
 
 @dataclass(frozen=True)
@@ -268,7 +283,7 @@ class _Check:
                 config[key] = self.number(v, f"{at}.{key}", *VISION_BOUNDS[key])
                 if config[key] is None:
                     self.fail(f"{at}.{key}", "must be a number, got null")
-        for key in ("calibration_deg", "calibration_mm", "focal_error", "frame_jitter_s"):
+        for key in _LATER_CAMERA_KNOBS:
             config.setdefault(key, 0.0)  # a file from before these knobs: none then
         try:
             VisionConfig(**config)

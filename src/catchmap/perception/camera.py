@@ -1,8 +1,27 @@
-"""A pinhole camera of the scene: world points to pixels and pixels to rays."""
+"""A pinhole camera of the scene: world points to pixels and pixels to rays, and its lens's
+radial distortion (Brown's model, OpenCV's k1, k2)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+# Newton steps of the radial inverse in `undistort` (a fixed count: bounded time; from
+# r = r_d it converges monotonically on a lens without an inflection before the fold,
+# within 1e-6 px over the image for lenses away from a fold, 4e-4 px near one).
+UNDISTORT_STEPS = 10
+
+
+def _fold_r2(k1: float, k2: float) -> float:
+    """r² where the radial map r (1 + k1 r² + k2 r⁴) first stops increasing: the least
+    positive root t of 1 + 3 k1 t + 5 k2 t² (inf: it never does)."""
+    if k2 == 0.0:
+        return -1.0 / (3.0 * k1) if k1 < 0.0 else math.inf
+    roots = np.roots([5.0 * k2, 3.0 * k1, 1.0])
+    real = [float(t.real) for t in roots if abs(t.imag) < 1e-12 and t.real > 0.0]
+    return min(real) if real else math.inf
+
 
 # MuJoCo's camera looks along its −z with y up; the image's v axis points down.
 _MUJOCO_TO_CV = np.diag([1.0, -1.0, -1.0])
@@ -16,6 +35,11 @@ class PinholeCamera:
         rotation: camera axes in the world as MuJoCo gives them (columns x right, y up,
             z backward), shape (3, 3).
         fovy_deg: vertical field of view [deg]. width, height: image size [px].
+
+    ``k1, k2``: the lens's radial distortion, a normalized image point x going to
+    x (1 + k1 r² + k2 r⁴), r = |x| (0, 0: a pinhole; set by :meth:`with_lens`). The pixel
+    map :meth:`project` is the pinhole's; :meth:`distort` and :meth:`undistort` go between
+    it and the lens's image.
     """
 
     def __init__(self, name, position, rotation, fovy_deg, width, height) -> None:
@@ -24,6 +48,8 @@ class PinholeCamera:
         self.width, self.height = width, height
         # World to camera (x right, y down, z forward).
         R = _MUJOCO_TO_CV @ np.asarray(rotation, dtype=float).T
+        self.k1 = self.k2 = 0.0
+        self.fold_r2 = math.inf
         self._place(
             R, np.asarray(position, dtype=float), 0.5 * height / np.tan(np.radians(fovy_deg) / 2)
         )
@@ -33,10 +59,67 @@ class PinholeCamera:
         self.R, self.c, self.f = R.copy(), c.copy(), float(f)
         self.K = np.array([[self.f, 0, self.cx], [0, self.f, self.cy], [0, 0, 1.0]])
         self.P = self.K @ np.hstack([self.R, (-self.R @ self.c)[:, None]])
-        # P, R, c, f, cx, cy in one array, as the compiled triangulation reads a camera.
-        self.packed = np.concatenate(
-            [self.P.ravel(), self.R.ravel(), self.c, [self.f, self.cx, self.cy]]
-        )
+        # P, R, c, f, cx, cy, k1, k2, fold_r2 in one array, as the compiled code reads a
+        # camera.
+        lens = [self.f, self.cx, self.cy, self.k1, self.k2, self.fold_r2]
+        self.packed = np.concatenate([self.P.ravel(), self.R.ravel(), self.c, lens])
+
+    def with_lens(self, k1: float, k2: float) -> PinholeCamera:
+        """This camera with the radial distortion ``k1, k2`` (see the class)."""
+        import copy
+
+        lens = copy.copy(self)
+        lens.k1, lens.k2 = float(k1), float(k2)
+        lens.fold_r2 = _fold_r2(lens.k1, lens.k2)
+        lens._place(self.R, self.c, self.f)
+        return lens
+
+    def lens_folds(self) -> bool:
+        """Whether the lens's radial map stops increasing (at r² = ``fold_r2``) before it
+        has covered the image's corner (the image would then hold points no ray reaches).
+        Points past the fold are outside the lens's field: :meth:`distort` draws none."""
+        if math.isinf(self.fold_r2):
+            return False
+        corner = math.hypot(self.width / 2, self.height / 2) / self.f
+        t = self.fold_r2
+        return math.sqrt(t) * (1.0 + t * (self.k1 + t * self.k2)) <= corner
+
+    def distort(self, u: float, v: float) -> tuple[float, float, float]:
+        """The lens's image (u, v) [px] of the pinhole's pixel (u, v), and the lens's scale
+        there, r_d / r (1 on a pinhole; 0 past the lens's fold: not imaged)."""
+        if self.k1 == 0.0 and self.k2 == 0.0:
+            return u, v, 1.0
+        x, y = (u - self.cx) / self.f, (v - self.cy) / self.f
+        r2 = x * x + y * y
+        if r2 > self.fold_r2:
+            return u, v, 0.0
+        s = 1.0 + r2 * (self.k1 + r2 * self.k2)
+        return self.cx + self.f * (x * s), self.cy + self.f * (y * s), s
+
+    def scale_at_image(self, uv) -> float:
+        """The lens's scale r_d / r at the lens's image point ``uv`` (1 on a pinhole)."""
+        if self.k1 == 0.0 and self.k2 == 0.0:
+            return 1.0
+        ideal = self.undistort(uv)
+        x, y = (float(ideal[0]) - self.cx) / self.f, (float(ideal[1]) - self.cy) / self.f
+        r2 = x * x + y * y
+        return 1.0 + r2 * (self.k1 + r2 * self.k2)
+
+    def undistort(self, uv) -> np.ndarray:
+        """The pinhole's pixel (u, v) of the lens's image point ``uv``: the radial map's
+        inverse by :data:`UNDISTORT_STEPS` Newton steps from r = r_d."""
+        u, v = float(uv[0]), float(uv[1])
+        if self.k1 == 0.0 and self.k2 == 0.0:
+            return np.array([u, v])
+        x, y = (u - self.cx) / self.f, (v - self.cy) / self.f
+        rd = math.sqrt(x * x + y * y)
+        r = rd
+        for _ in range(UNDISTORT_STEPS):
+            r2 = r * r
+            g = r * (1.0 + r2 * (self.k1 + r2 * self.k2)) - rd
+            r = r - g / (1.0 + r2 * (3.0 * self.k1 + 5.0 * self.k2 * r2))
+        s = r / rd if rd > 0.0 else 1.0
+        return np.array([self.cx + self.f * (x * s), self.cy + self.f * (y * s)])
 
     def miscalibrated(
         self, turn_rad: float, axis: np.ndarray, shift_m: np.ndarray, focal_scale: float

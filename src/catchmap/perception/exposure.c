@@ -8,7 +8,8 @@
  *   ball moved along its velocity by it; the ball hidden (mj_ray from the real camera to it
  *   meets another geom first)? else its smeared discs through the real camera (cm_discs); the detector's look at its window (the full frame while it
  *   searches), formed with the generator's next normals (cm_window_blobs), its choice of
- *   blob; then the two centroids triangulated through the calibrated cameras
+ *   blob; then the two centroids corrected by the calibrated cameras' lens model
+ *   (undistort) and triangulated through them
  *   (cm_triangulate), the pair refused by its reprojection error or a disc cut by the image
  *   border, the point's covariance. The real cameras form the images; the calibrated ones
  *   (their model, off by the calibration error) are what the triangulation knows.
@@ -249,14 +250,17 @@ static int acquire(stereo_t *st, int k, int n_discs, double uv[2])
     return found;
 }
 
-/* StereoVision._cut: a camera's disc of the nominal ball at p reaches the image border. */
+/* StereoVision._cut: a camera's disc of the nominal ball at p, through the lens, reaches
+ * the image border. */
 static int cut(const stereo_t *st, const double uvs[4], const double p[3])
 {
     for (int k = 0; k < 2; k++) {
         const double *cam = st->cams + CAM * k, *R2 = cam + 12 + 6, *c = cam + 21;
         const double depth = R2[0] * (p[0] - c[0]) + R2[1] * (p[1] - c[1]) + R2[2] * (p[2] - c[2]);
-        const double margin = depth > 0 ? cam[24] * st->nominal_radius / depth + 0.5 : INFINITY;
         const double u = uvs[2 * k], v = uvs[2 * k + 1];
+        const double s = scale_at_image(cam, uvs + 2 * k);
+        const double margin =
+            depth > 0 ? cam[24] * st->nominal_radius / depth * s + 0.5 : INFINITY;
         double nearest = u;
         if (v < nearest) nearest = v;
         if (st->width - u < nearest) nearest = st->width - u;
@@ -299,8 +303,10 @@ int cm_stereo_expose(stereo_t *st, bitgen_t *rng, const mjModel *m, mjData *d, d
     }
     out[6] = 0.0, out[10] = NAN, out[11] = 0.0;
     if (seen < 2) return 1;
-    double point[3];
-    const double rms = cm_triangulate(st->cams, uvs, 2, 5, point);
+    /* The centroids corrected by the calibration's lens model, then triangulated. */
+    double point[3], ideal[4] = {uvs[0], uvs[1], uvs[2], uvs[3]};
+    for (int k = 0; k < 2; k++) undistort(st->cams + CAM * k, ideal + 2 * k);
+    const double rms = cm_triangulate(st->cams, ideal, 2, 5, point);
     out[10] = rms;
     if (!(rms <= st->max_reprojection) || cut(st, uvs, point)) return 1;
     out[6] = 1.0;

@@ -174,12 +174,19 @@ def _block_sum(n: int, s: int) -> np.ndarray:
 
 
 def projected_disc(camera: PinholeCamera, p_ball: np.ndarray, radius: float):
-    """(u, v, ρ) [px] of a ball's image, or None behind the camera."""
+    """(u, v, ρ) [px] of a ball's image, or None behind the camera (or outside its lens's
+    field). Through a lens that
+    distorts (``camera.k1, k2``) the disc is the pinhole's moved to where the lens puts its
+    centre and scaled by the lens's scale there, r_d / r: its centroid is the distorted
+    centre to second order in ρ (≲ 0.01 px at these discs)."""
     uv, depth = camera.project(p_ball)
     if depth <= radius:
         return None
     rho = camera.f * radius / np.sqrt(max(depth**2 - radius**2, 1e-12))
-    return (float(uv[0]), float(uv[1]), float(rho))
+    u, v, scale = camera.distort(float(uv[0]), float(uv[1]))
+    if scale <= 0.0:
+        return None  # past the lens's fold: outside its field
+    return (u, v, float(rho) * scale)
 
 
 def background(width: int, height: int, clutter: float, distractor: bool, seed: int):

@@ -56,6 +56,15 @@ class VisionConfig:
             rig. Defaults 0.1°, 0.5 mm, 0.1%: a few times a stereo calibration's formal 1σ
             (Kalibr's reports: 0.02-0.17°, 0.03-0.3 mm, 0.02-0.07%), a judgement of a good
             calibration's real error, not a published figure.
+        lens_k1, lens_k2: the real lenses' radial distortion (Brown's model as OpenCV's
+            k1, k2, on the normalized image; :class:`PinholeCamera`); default -0.1, 0: a
+            mild barrel, 9 px at these images' corners, a judgement for a 70° machine-vision
+            lens, not a published figure. distortion_error: the calibration's lens model,
+            by which each centroid is corrected before the triangulation, has each camera's
+            coefficients off by this fraction (its sign drawn once from ``seed``); default
+            0.02: 0.2-0.3 px left where the pinhole's corner is imaged, 0.4-0.5 px at the
+            images' corners, at and above a good calibration's RMS reprojection error
+            (0.1-0.3 px): a pessimistic judgement.
         frame_jitter_s: each exposure happens at its time plus a normal error of this
             standard deviation [s], the measurement stamped with its nominal time
             (hardware-triggered high-speed cameras: within a line time, about 12 µs,
@@ -90,6 +99,9 @@ class VisionConfig:
     calibration_mm: float = 0.5
     focal_error: float = 0.001
     frame_jitter_s: float = 12e-6
+    lens_k1: float = -0.1
+    lens_k2: float = 0.0
+    distortion_error: float = 0.02
 
     def __post_init__(self) -> None:
         if self.width < 8 or self.height < 8 or self.rate_hz <= 0 or self.latency_s < 0:
@@ -105,10 +117,16 @@ class VisionConfig:
             ("calibration_mm", self.calibration_mm, 100.0),
             ("focal_error", self.focal_error, 0.2),
             ("frame_jitter_s", self.frame_jitter_s, 0.001),
+            ("distortion_error", self.distortion_error, 0.5),
         )
         for name, value, most in errors:
             if not 0 <= value <= most:
                 raise InvalidParameter(f"{name} must be a number from 0 to {most:g}, got {value}")
+        for name, value, most in (("lens_k1", self.lens_k1, 0.5), ("lens_k2", self.lens_k2, 0.5)):
+            if not -most <= value <= most:
+                raise InvalidParameter(
+                    f"{name} must be a number from -{most:g} to {most:g}, got {value}"
+                )
         if not self.centroid_sigma_px >= 0:
             raise InvalidParameter(
                 f"centroid_sigma_px must be >= 0 (0: no measurement covariance), "
@@ -157,19 +175,7 @@ class StereoVision:
             raise InvalidParameter(f"vision mode must be stereo or rendered, got {mode!r}")
         self.sim, self.config, self.mode = sim, config, mode
         mujoco.mj_forward(sim.model, sim.data)
-        self.cameras = [
-            PinholeCamera.from_scene(sim.model, sim.data, name, config.width, config.height)
-            for name in cameras
-        ]
-        # The calibration error: the real cameras form the images, the triangulation knows
-        # the calibrated ones. Rasterized, the real ones are the scene's moved off by the
-        # error; rendered, MuJoCo renders from the scene's, so the calibrated ones are
-        # moved off instead (the same error, the other way round).
-        if mode == "rendered":
-            self.real_cameras = self.cameras
-            self.cameras = _miscalibrated(self.cameras, config)
-        else:
-            self.real_cameras = _miscalibrated(self.cameras, config)
+        self.real_cameras, self.cameras = _rig(sim, config, mode, cameras)
         self.names = cameras
         self._native_buffers()
         self.rng = np.random.default_rng(config.seed)
@@ -328,7 +334,7 @@ class StereoVision:
         p, rms, cov = None, float("nan"), None
         if len(seen) >= 2:
             cams = [c for c, _ in seen]
-            p, rms = triangulate(cams, [uv for _, uv in seen])
+            p, rms = triangulate(cams, [c.undistort(uv) for c, uv in seen])
             if not rms <= self.config.max_reprojection_px or self._cut(seen, p):
                 p = None
             elif self.config.centroid_sigma_px > 0:
@@ -336,12 +342,14 @@ class StereoVision:
         return p, tuple(uvs), rms, cov
 
     def _cut(self, seen, p) -> bool:
-        """Whether a camera's disc of the (nominal) ball at ``p`` reaches the image's
-        border, half a pixel of rasterization included: its centroid is then that of the
-        part inside, pulled off the ball (9-15 mm where a throw enters the view)."""
+        """Whether a camera's disc of the (nominal) ball at ``p``, through its lens,
+        reaches the image's border, half a pixel of rasterization included: its centroid is
+        then that of the part inside, pulled off the ball (9-15 mm where a throw enters the
+        view)."""
         for cam, uv in seen:
             depth = float(cam.R[2] @ (p - cam.c))
-            margin = cam.f * DEFAULT_BALL.radius / depth + 0.5 if depth > 0 else math.inf
+            s = cam.scale_at_image(uv)  # the lens's scale of the disc there
+            margin = cam.f * DEFAULT_BALL.radius / depth * s + 0.5 if depth > 0 else math.inf
             u, v = float(uv[0]), float(uv[1])
             if min(u, v, cam.width - u, cam.height - v) < margin:
                 return True
@@ -368,6 +376,22 @@ class StereoVision:
             self._renderer = None
 
 
+def _rig(sim, config: VisionConfig, mode: str, names) -> tuple[list, list]:
+    """(real, calibrated) cameras. The calibration error: the real cameras form the images,
+    the triangulation knows the calibrated ones. Rasterized, the real ones are the scene's
+    moved off by the error; rendered, MuJoCo renders from the scene's, so the calibrated
+    ones are moved off instead (the same error, the other way round). Then the lenses."""
+    scene = [
+        PinholeCamera.from_scene(sim.model, sim.data, name, config.width, config.height)
+        for name in names
+    ]
+    if mode == "rendered":
+        real, calibrated = scene, _miscalibrated(scene, config)
+    else:
+        real, calibrated = _miscalibrated(scene, config), scene
+    return _lenses(real, calibrated, config, mode)
+
+
 def _miscalibrated(cameras: list, config: VisionConfig) -> list:
     """The real cameras of a rig whose calibration is ``cameras``: each off by the
     configured error, in directions drawn once from the vision seed."""
@@ -385,3 +409,29 @@ def _miscalibrated(cameras: list, config: VisionConfig) -> list:
             )
         )
     return real
+
+
+def _lenses(real: list, model: list, config: VisionConfig, mode: str) -> tuple[list, list]:
+    """(real, model) cameras with their lenses: the real ones the configured distortion, the
+    model's coefficients off by ``distortion_error`` (sign drawn once per camera from the
+    vision seed). Rendered, MuJoCo's images are a pinhole's, so the model holds the error
+    alone (the same residual). A lens that folds the image inside its corner is refused."""
+    k1, k2 = config.lens_k1, config.lens_k2
+    rng = np.random.default_rng([config.seed, 29, 1])
+    signs = [1.0 if rng.random() < 0.5 else -1.0 for _ in model]
+    lensed_real, lensed_model = [], []
+    for cam, calibrated, sign in zip(real, model, signs, strict=True):
+        off = 1.0 + sign * config.distortion_error
+        if mode == "rendered":
+            lensed_real.append(cam)
+            lensed_model.append(calibrated.with_lens(k1 * (off - 1.0), k2 * (off - 1.0)))
+        else:
+            lensed_real.append(cam.with_lens(k1, k2))
+            lensed_model.append(calibrated.with_lens(k1 * off, k2 * off))
+    for cam in lensed_real + lensed_model:
+        if cam.lens_folds():
+            raise InvalidParameter(
+                f"lens distortion k1={k1:g}, k2={k2:g} (its model {config.distortion_error:g} "
+                f"off) folds camera {cam.name}'s image inside its corner: give a milder one"
+            )
+    return lensed_real, lensed_model

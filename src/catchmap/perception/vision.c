@@ -191,8 +191,56 @@ static int solve3(double A[3][3], double b[3], double x[3])
     return 1;
 }
 
-/* A camera: P (3 x 4, row-major), R (3 x 3, world to camera), c (3), f, cx, cy. */
-enum { CAM = 27 };
+/* A camera: P (3 x 4, row-major), R (3 x 3, world to camera), c (3), f, cx, cy, its
+ * lens's radial distortion k1, k2 and the r^2 of its fold (camera.PinholeCamera.packed). */
+enum { CAM = 30 };
+
+/* camera.PinholeCamera.distort: the lens's image of the pinhole's pixel uv, in place;
+ * returns the lens's scale there (0: past the fold, not imaged). */
+static double distort(const double *cam, double uv[2])
+{
+    const double f = cam[24], cx = cam[25], cy = cam[26], k1 = cam[27], k2 = cam[28];
+    if (k1 == 0.0 && k2 == 0.0) return 1.0;
+    const double x = (uv[0] - cx) / f, y = (uv[1] - cy) / f;
+    const double r2 = x * x + y * y;
+    if (r2 > cam[29]) return 0.0;
+    const double s = 1.0 + r2 * (k1 + r2 * k2);
+    uv[0] = cx + f * (x * s), uv[1] = cy + f * (y * s);
+    return s;
+}
+
+/* camera.UNDISTORT_STEPS */
+enum { UNDISTORT_STEPS = 10 };
+
+/* camera.PinholeCamera.undistort: the pinhole's pixel of the lens's image point uv, in
+ * place. */
+static void undistort(const double *cam, double uv[2])
+{
+    const double f = cam[24], cx = cam[25], cy = cam[26], k1 = cam[27], k2 = cam[28];
+    if (k1 == 0.0 && k2 == 0.0) return;
+    const double x = (uv[0] - cx) / f, y = (uv[1] - cy) / f;
+    const double rd = sqrt(x * x + y * y);
+    double r = rd;
+    for (int i = 0; i < UNDISTORT_STEPS; i++) {
+        const double r2 = r * r;
+        const double g = r * (1.0 + r2 * (k1 + r2 * k2)) - rd;
+        r = r - g / (1.0 + r2 * (3.0 * k1 + 5.0 * k2 * r2));
+    }
+    const double s = rd > 0.0 ? r / rd : 1.0;
+    uv[0] = cx + f * (x * s), uv[1] = cy + f * (y * s);
+}
+
+/* camera.PinholeCamera.scale_at_image: the lens's scale at its image point uv. */
+static double scale_at_image(const double *cam, const double uv[2])
+{
+    const double f = cam[24], cx = cam[25], cy = cam[26], k1 = cam[27], k2 = cam[28];
+    if (k1 == 0.0 && k2 == 0.0) return 1.0;
+    double ideal[2] = {uv[0], uv[1]};
+    undistort(cam, ideal);
+    const double x = (ideal[0] - cx) / f, y = (ideal[1] - cy) / f;
+    const double r2 = x * x + y * y;
+    return 1.0 + r2 * (k1 + r2 * k2);
+}
 
 static void project(const double *cam, const double p[3], double uv[2], double x[3])
 {
@@ -217,7 +265,7 @@ static void project_jacobian(const double *cam, const double p[3], double uv[2],
 
 /* The ball's discs (u, v, rho) [px] over an exposure, as stereo.StereoVision.frame forms
  * them: at `blur` positions p - v lag, lag = exposure j / max(blur - 1, 1), those in front
- * of the camera (image.projected_disc). Returns how many were written to out. */
+ * of the camera, through its lens (image.projected_disc). Returns how many were written to out. */
 int cm_discs(const double *cam, const double *p, const double *v, double exposure, int blur,
              double radius, double *out)
 {
@@ -230,7 +278,9 @@ int cm_discs(const double *cam, const double *p, const double *v, double exposur
         if (x[2] <= radius) continue;
         double d2 = x[2] * x[2] - radius * radius;
         if (!(d2 > 1e-12)) d2 = 1e-12;
-        out[3 * n] = uv[0], out[3 * n + 1] = uv[1], out[3 * n + 2] = cam[24] * radius / sqrt(d2);
+        const double rho = cam[24] * radius / sqrt(d2), scale = distort(cam, uv);
+        if (scale <= 0.0) continue; /* past the lens's fold */
+        out[3 * n] = uv[0], out[3 * n + 1] = uv[1], out[3 * n + 2] = rho * scale;
         n++;
     }
     return n;
