@@ -4,7 +4,8 @@
 # vision), and the
 # joints' actuation delay and velocity filter, for `direct` and the strongest rival,
 # `intercept`. At each point the other knobs keep their defaults (a real rig's). Each
-# command streams to OUT/<study>/<point>/<controller>.jsonl (a rerun continues: --resume).
+# command streams to OUT/<study>/<point>/<controller>.jsonl (a rerun continues: --resume;
+# a folder from before a change of the camera settings is refused: start a new OUT).
 #   OUT=sensing N=40 scripts/studies/sensing_curves.sh
 # The seed, by a rule written before its run: the first 8 hex digits of
 # SHA-256("catchmap sensing curves, issue 29") as an integer (docs/seeds.md). Seed 7 chose

@@ -18,9 +18,11 @@ def _fold_r2(k1: float, k2: float) -> float:
     positive root t of 1 + 3 k1 t + 5 k2 t² (inf: it never does)."""
     if k2 == 0.0:
         return -1.0 / (3.0 * k1) if k1 < 0.0 else math.inf
-    roots = np.roots([5.0 * k2, 3.0 * k1, 1.0])
-    real = [float(t.real) for t in roots if abs(t.imag) < 1e-12 and t.real > 0.0]
-    return min(real) if real else math.inf
+    disc = 9.0 * k1 * k1 - 20.0 * k2
+    if disc < 0.0:
+        return math.inf  # 1 + 3 k1 t + 5 k2 t² has no real root: never folds
+    d = -3.0 * k1 + math.sqrt(disc)  # the least positive root is 2 / d, as 1 / t solves
+    return 2.0 / d if d > 0.0 else math.inf  # t² + 3 k1 t + 5 k2 = 0 in 1 / t
 
 
 # MuJoCo's camera looks along its −z with y up; the image's v axis points down.

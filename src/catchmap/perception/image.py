@@ -182,7 +182,7 @@ def projected_disc(camera: PinholeCamera, p_ball: np.ndarray, radius: float):
     uv, depth = camera.project(p_ball)
     if depth <= radius:
         return None
-    rho = camera.f * radius / np.sqrt(max(depth**2 - radius**2, 1e-12))
+    rho = camera.f * radius / np.sqrt(max(depth * depth - radius * radius, 1e-12))
     u, v, scale = camera.distort(float(uv[0]), float(uv[1]))
     if scale <= 0.0:
         return None  # past the lens's fold: outside its field
