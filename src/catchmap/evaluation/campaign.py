@@ -22,6 +22,7 @@ from catchmap.errors import CatchmapError
 from catchmap.evaluation.episode import build_rig, run_throw
 from catchmap.evaluation.record import RECORD_VERSION, ThrowRecord, json_ready, record_dict
 from catchmap.evaluation.stats import Summary, summarize
+from catchmap.evaluation.timing import CycleLog, CycleTimes, CycleTotals
 from catchmap.files import raise_if_interrupted, signals_latched
 from catchmap.reading import integer, number, parse_json, shown
 
@@ -38,12 +39,14 @@ STREAM_FIX = "remove the file, or write to another one"
 
 
 class Finished(NamedTuple):
-    """A finished throw: its record, the 1 ms steps simulated, and its trace when asked
-    for (``(t [s], ball centre [m])`` at every step)."""
+    """A finished throw: its record, the 1 ms steps simulated, its trace when asked for
+    (``(t [s], ball centre [m])`` at every step), and its controller's cycle times (None:
+    not run here, e.g. kept from a stream)."""
 
     record: ThrowRecord
     sim_steps: int
     trace: list | None = None
+    cycles: CycleTimes | None = None
 
 
 class Runner:
@@ -61,12 +64,12 @@ class Runner:
     def run(self, throw: Throw) -> Finished:
         """Run one throw. An exception inside it becomes the throw's ``error`` record, so
         that one throw cannot stop a campaign."""
-        trace = [] if self.keep_trace else None
+        trace, cycles = ([] if self.keep_trace else None), CycleLog()
         try:
-            record = run_throw(throw, rig=self.rig, trace=trace)
+            record = run_throw(throw, rig=self.rig, trace=trace, cycles=cycles)
         except Exception as exc:
             record = ThrowRecord.failed(throw.name, self.rig.robot.nq, describe(exc))
-        return Finished(record, record.sim_steps, trace)
+        return Finished(record, record.sim_steps, trace, CycleTimes.of_throw(cycles))
 
 
 def describe(exc: BaseException) -> str:
@@ -617,7 +620,7 @@ def evaluate_many(
     pending = [throws[i] for i in todo]
     if pending and backend == "ray" and address is not None:
         check_ray_address(address)
-    start = time.perf_counter()
+    start, timed = time.perf_counter(), CycleTotals()
     bar = None
     if progress:
         from tqdm import tqdm
@@ -632,7 +635,7 @@ def evaluate_many(
     try:
         with signals_latched():
             indexed = zip(todo, results, strict=False)
-            _collect(indexed, results, finished, stream, trace_dir, bar)
+            _collect(indexed, results, finished, (stream, trace_dir, bar, timed))
     except BaseException:
         if stream is not None:
             stream.abandon()  # the error on its way is the one to report, not the file's
@@ -645,12 +648,16 @@ def evaluate_many(
     seconds = time.perf_counter() - start
     records = [finished[i].record for i in range(len(throws))]
     summary = summarize(records, seconds, sum(f.sim_steps for f in finished.values()))
-    return records, replace(summary, throws_per_second=len(todo) / seconds)
+    return records, replace(
+        summary, throws_per_second=len(todo) / seconds, controller_cycle_us=timed.as_dict()
+    )
 
 
-def _collect(indexed, results, finished: dict, stream, trace_dir, bar) -> None:
-    """Keep each finished throw as it comes: streamed first, then its trace, the bar; stop
-    at the first throw after a Ctrl-C or SIGTERM, even one an extension swallowed."""
+def _collect(indexed, results, finished: dict, sinks) -> None:
+    """Keep each finished throw as it comes: streamed first, then its trace, its cycle
+    times added up, the bar; stop at the first throw after a Ctrl-C or SIGTERM, even one
+    an extension swallowed. ``sinks``: (stream, trace folder, bar, cycle totals)."""
+    stream, trace_dir, bar, timed = sinks
     with closing(results):
         for index, done in indexed:
             if stream is not None:
@@ -658,7 +665,9 @@ def _collect(indexed, results, finished: dict, stream, trace_dir, bar) -> None:
             if done.trace:
                 name = done.record.name
                 write_trace(Path(trace_dir) / f"{name}.csv", name, done.trace)
-            finished[index] = done._replace(trace=None)
+            if done.cycles is not None:
+                timed.add(done.cycles)
+            finished[index] = done._replace(trace=None, cycles=None)
             if bar is not None:
                 bar.update(1)
             raise_if_interrupted()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import math
+import time
 import zlib
 from dataclasses import dataclass, field
 
@@ -24,6 +25,7 @@ from catchmap.errors import MappingError, SimulationError, UnreachableThrow
 from catchmap.evaluation.cage import Cage
 from catchmap.evaluation.monitor import RUN_AFTER_S, SHAKE_ACCEL_MPS2, SHAKE_EACH_S, Monitor
 from catchmap.evaluation.record import Log, ThrowRecord
+from catchmap.evaluation.timing import CycleLog
 from catchmap.mapping.fast import FastTrace
 from catchmap.mapping.mapping import Mapping
 from catchmap.mapping.trace import catch_feasibility
@@ -139,6 +141,7 @@ def run_throw(
     rig: Rig | None = None,
     log: Log | None = None,
     trace: list | None = None,
+    cycles: CycleLog | None = None,
     **options,
 ) -> ThrowRecord:
     """Simulate one throw against the rig's controller.
@@ -152,6 +155,7 @@ def run_throw(
             ``vision``, ...).
         log: filled with the per-step history when given.
         trace: filled with (t [s], ball centre [m]) at every step when given.
+        cycles: filled with each controller cycle's wall-clock time when given.
 
     Returns:
         the throw's :class:`ThrowRecord`.
@@ -165,7 +169,7 @@ def run_throw(
         feasibility, unreachable = None, True
     catch_ratio = float("nan") if feasibility is None else float(np.max(feasibility.ratio))
     envelope = catchability(rig.mapping, throw, rig.q_start, rig.cage, feasibility, rig.ball)
-    monitor = simulate(rig, throw, log, trace)
+    monitor = simulate(rig, throw, log, trace, cycles=cycles)
     success, reason = monitor.judge(envelope.catchable)
     if unreachable and not success and reason != "not catchable":
         reason = "unreachable"
@@ -178,6 +182,7 @@ def simulate(
     log: Log | None = None,
     trace: list | None = None,
     max_steps: int | None = None,
+    cycles: CycleLog | None = None,
 ) -> Monitor:
     """The closed loop at the scene's time step until the throw is over (the rig reset for
     it first); returns what was measured, to be judged.
@@ -189,6 +194,8 @@ def simulate(
     Args:
         max_steps: the most steps the loop takes (default: the throw's span at the scene's
             time step, and a few more), whatever MuJoCo's clock says: one more is an error.
+        cycles: filled with the wall-clock time [ns] of each ``controller.step`` when
+            given (the machine's, not the simulation's), and which first had the ball.
 
     Raises:
         SimulationError: MuJoCo found the scene unstable and reset it (its clock then goes
@@ -218,7 +225,11 @@ def simulate(
             watching = watching and getattr(controller, "watching", True)
             ball = sensor(t) if watching else None
             monitor.before_step(ball)
-            command = controller.step(t, ball, joints.sense(q, qd))
+            sensed = joints.sense(q, qd)
+            tick = time.perf_counter_ns()
+            command = controller.step(t, ball, sensed)
+            if cycles is not None:
+                cycles.add(time.perf_counter_ns() - tick, ball is not None)
             if log is not None:
                 log.append(t, q, command, data.qpos)
             sim.step(joints.actuate(command.tau), command.q_fingers)

@@ -33,6 +33,7 @@ class Summary:
     sim_steps: int = 0
     errors: int = 0
     catchable: dict | None = None
+    controller_cycle_us: dict | None = None  # this run's cycles (catchmap.evaluation.timing)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -66,6 +67,7 @@ class Summary:
             ("catches", ", ".join(f"{k}: {v}" for k, v in self.catch_kinds.items()) or "none"),
             ("misses", ", ".join(f"{k}: {v}" for k, v in self.miss_reasons.items()) or "none"),
             ("errors (throws that raised)", f"{self.errors}"),
+            ("controller cycle", self._cycle_row()),
             (
                 "throughput",
                 f"{self.throws_per_second:.2f} throws/s ({self.seconds:.0f} s, "
@@ -89,6 +91,16 @@ class Summary:
             f"(95% CI {lo:.1%} - {hi:.1%}){matched}{violations}"
         )
 
+    def _cycle_row(self) -> str:
+        c = self.controller_cycle_us
+        if c is None:
+            return "-"
+        return (
+            f"median {c['median']:.1f} us, p99 {c['p99']:.1f} us, max {c['max']:.1f} us "
+            f"(first with the ball: {_us(c['first_seen_max'])} at most; {c['cycles']} "
+            "cycles, this run's)"
+        )
+
     def _limit_row(self) -> str:
         margin = self.joint_limit_margin_rad
         if margin is None:
@@ -99,6 +111,10 @@ class Summary:
                 f"(by up to {-margin:.3f} rad)"
             )
         return f"smallest {margin:.3f} rad over the throws, no limit crossed"
+
+
+def _us(value) -> str:
+    return "-" if value is None else f"{value:.1f} us"
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
