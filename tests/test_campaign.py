@@ -214,12 +214,13 @@ def test_a_latched_ctrl_c_stops_at_the_next_finished_throw_and_keeps_it():
     import signal
 
     from catchmap.evaluation.campaign import _collect
+    from catchmap.evaluation.timing import CycleTotals
     from catchmap.files import signals_latched
 
     class Done:
-        trace = None
+        trace = cycles = None
 
-        def _replace(self, trace):
+        def _replace(self, **fields):
             return self
 
     finished = {}
@@ -230,7 +231,7 @@ def test_a_latched_ctrl_c_stops_at_the_next_finished_throw_and_keeps_it():
         except KeyboardInterrupt:
             pass
         results = (done for done in [Done(), Done(), Done()])
-        _collect(enumerate(results), results, finished, None, None, None)
+        _collect(enumerate(results), results, finished, (None, None, None, CycleTotals()))
     assert list(finished) == [0]
 
 
