@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 from catchmap.arm.robot import Q_READY, Robot
-from catchmap.ball import flight
 from catchmap.ball.flight import FlightPredictor, flight_states, fly
 from catchmap.ball.params import DEFAULT_BALL
 from catchmap.ball.scenarios import generate_throws
@@ -109,15 +108,9 @@ def test_elbow_reach_is_the_arms_inverse_kinematics():
     assert not reach.solve(far)[2].any()
 
 
-@pytest.mark.parametrize("native", [True, False])
-def test_the_predictor_is_the_simulations_own_flight(native, monkeypatch):
+def test_the_predictor_is_the_simulations_own_flight():
     n, dt = 150, 4e-3
     predictor = FlightPredictor(DEFAULT_BALL, n, dt)
-    if not native:
-        monkeypatch.setattr(predictor, "_lib", None)
-        monkeypatch.setattr(flight, "_native", lambda: None)
-    elif predictor._lib is None:
-        pytest.skip("no C compiler: the native flight is not built")
     rng = np.random.default_rng(3)
     for _ in range(3):
         p = np.array([3.0, 0.0, 1.5]) + rng.uniform(-0.5, 0.5, 3)

@@ -55,28 +55,32 @@ def test_the_dependencies_are_ranges_and_the_constraints_pin_each_inside_them():
     assert all("-c constraints.txt" in command for command in readme_commands())
 
 
-def test_every_file_the_package_reads_besides_python_is_installed_with_it():
-    """A non-editable install (the quick start's first command) carries only the Python and
-    the declared package data: every other file inside the package (C compiled at first
-    use, the arm's URDF, the shipped mappings, the report's script) must be declared."""
-    import fnmatch
-    import tomllib
+def test_a_plain_install_carries_the_core_and_every_file_the_package_reads(tmp_path):
+    """A non-editable install (the quick start's first command) is the wheel the build
+    backend makes: it must hold the compiled core and every file of the package (C
+    compiled at first use, the arm's URDF, the shipped mappings, the report's script)."""
+    import zipfile
 
-    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
-    declared = data["package-data"]
-    package_root = ROOT / "src"
-    for path in (package_root / "catchmap").rglob("*"):
-        if path.is_dir() or path.suffix in (".py", ".pyc") or "__pycache__" in path.parts:
-            continue
-        relative = path.relative_to(package_root)
-        package = ".".join(relative.parent.parts)
-        owner = next(
-            (p for p in sorted(declared, key=len, reverse=True) if package.startswith(p)), None
-        )
-        inside = "/".join(relative.parts[len(owner.split(".")) :]) if owner else ""
-        assert owner and any(fnmatch.fnmatch(inside, g) for g in declared[owner]), (
-            f"{relative} is not in [tool.setuptools.package-data]"
-        )
+    pytest.importorskip("scikit_build_core")  # the test extra has the build backend
+    result = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
+         "-w", str(tmp_path), str(ROOT)],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-2000:]
+    (wheel,) = tmp_path.glob("catchmap-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    assert any(n.startswith("catchmap/_core.") and n.endswith(".so") for n in names)
+    if shutil.which("git") is None:
+        pytest.skip("no git: the package's files are the ones git tracks")
+    files = ["git", "ls-files", "src/catchmap"]
+    tracked = subprocess.run(files, cwd=ROOT, capture_output=True, text=True).stdout.split()
+    gone = subprocess.run([*files, "--deleted"], cwd=ROOT, capture_output=True, text=True)
+    tracked = sorted(set(tracked) - set(gone.stdout.split()))
+    if not tracked:
+        pytest.skip("not a git checkout")
+    missing = [p for p in tracked if p.removeprefix("src/") not in names]
+    assert not missing, f"not in the wheel: {missing}"
 
 
 def _ruff():

@@ -118,9 +118,8 @@ def test_one_generated_throw_flies_as_the_batch():
             duration = float(throw.t_s[-1] - throw.t_s[0])
             one = fly(throw, duration)
             _, p, v, a = fly_many([throw], duration)
-            # Bit for bit where NumPy's einsum sums as here; to rounding wherever it runs.
             for ours, batched in ((one.p, p), (one.v, v), (one.a, a)):
-                np.testing.assert_allclose(ours, batched[:, 0], rtol=0, atol=1e-12)
+                np.testing.assert_array_equal(ours, batched[:, 0])  # one integrator
 
 
 def test_the_float_forms_of_the_cycle_are_the_array_forms():
@@ -199,22 +198,6 @@ def test_no_frames_after_the_controller_stops_watching_and_the_same_record(famil
         assert not controller.watching  # caught, declined or dropped: it moved on its own
     assert records[0] == records[1]
     assert calls[1] == json.loads(records[1])["sim_steps"] > calls[0] > 0
-
-
-def test_the_compiled_flight_is_the_python_flight_bit_for_bit():
-    from catchmap.ball import flight
-
-    if flight._native() is None:
-        pytest.skip("no C compiler")
-    for family in ("paper", "deflect", "gust", "spin", "lob", "stray"):
-        for throw in generate_throws(4, seed=23, scenario=family):
-            n = round(float(throw.t_s[-1] - throw.t_s[0]) / 1e-3)
-            compiled, python = (
-                flight._fly_one(throw, n, 1e-3),
-                flight._fly_one_python(throw, n, 1e-3),
-            )
-            for ours, theirs in zip(compiled, python, strict=True):
-                np.testing.assert_array_equal(ours, theirs)
 
 
 def test_the_streamed_crossing_is_the_stored_flights_crossing_bit_for_bit():

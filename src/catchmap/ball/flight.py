@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from catchmap import _core
 from catchmap.ball.params import DEFAULT_BALL, BallParams
 from catchmap.ball.throw import Throw
 from catchmap.errors import InvalidParameter
@@ -282,7 +283,8 @@ def fly(throw: Throw, duration_s: float, dt_s: float = 1e-3) -> FlightStates:
 
 
 def fly_many(throws: list[Throw], duration_s: float, dt_s: float = 1e-3):
-    """The true flights of generated throws, batched: RK4 with 4 substeps per sample.
+    """The true flights of generated throws, each by the core's integrator (RK4 with 4
+    substeps per sample, :func:`fly`).
 
     Events fall on the sample grid: a deflection at sample time t turns the velocity
     reported at t and after; a gust blows over the samples it covers.
@@ -291,54 +293,17 @@ def fly_many(throws: list[Throw], duration_s: float, dt_s: float = 1e-3):
         t_s from each throw's release, shape (k,); positions [m], velocities [m/s] and
         accelerations [m/s²], shape (k, b, 3).
     """
-    b, n, h = len(throws), round(duration_s / dt_s), dt_s / 4
-    balls = [t.ball or DEFAULT_BALL for t in throws]
-    k_drag = np.array([ball.drag_per_speed2 for ball in balls])[:, None]
-    k_mag = np.array([ball.magnus_per_spin for ball in balls])[:, None]
-    spin = np.array([ball.spin for ball in balls], dtype=float)
-    gravity = np.array([0.0, 0.0, -balls[0].gravity])
-    gust, gust_on, turn, rotation = _events(throws, n, dt_s)
-
-    spinning = bool(np.any(k_mag))
-
-    def accel(v, extra):
-        speed = np.sqrt(np.einsum("bi,bi->b", v, v))[:, None]
-        a = -k_drag * speed * v + gravity + extra
-        if spinning:
-            w = spin
-            a += k_mag * np.stack(
-                [
-                    w[:, 1] * v[:, 2] - w[:, 2] * v[:, 1],
-                    w[:, 2] * v[:, 0] - w[:, 0] * v[:, 2],
-                    w[:, 0] * v[:, 1] - w[:, 1] * v[:, 0],
-                ],
-                axis=1,
-            )
-        return a
-
-    p = np.array([t.p_world[0] for t in throws], dtype=float)
-    v = np.array([t.v_release for t in throws], dtype=float)
-    ps, vs, accs = (np.empty((n + 1, b, 3)) for _ in range(3))
-    for k in range(n + 1):
-        turning = turn == k
-        if turning.any():
-            v[turning] = np.einsum("bij,bj->bi", rotation[turning], v[turning])
-        extra = np.where(gust_on[k][:, None], gust, 0.0)
-        ps[k], vs[k], accs[k] = p, v, accel(v, extra)
-        if k == n:
-            break
-        p, v = _rk4_steps(p, v, h, 4, lambda u, extra=extra: accel(u, extra))
-    return np.arange(n + 1) * dt_s, ps, vs, accs
+    n = round(duration_s / dt_s)
+    flights = [_fly_one(throw, n, dt_s) for throw in throws]
+    t = np.arange(n + 1) * dt_s
+    if not flights:
+        return (t, *(np.empty((n + 1, 0, 3)) for _ in range(3)))
+    return (t, *(np.stack([f[k] for f in flights], axis=1) for k in (1, 2, 3)))
 
 
 def _fly_one(throw: Throw, n: int, dt_s: float):
-    """:func:`fly_many` of one throw on floats, operation for operation the same (every
-    sum in the same order, a zero added where the array form adds one), bit for bit,
-    without arrays per operation: (t_s, p, v, a) with shapes (n+1,) and (n+1, 3). The same
-    operations compiled (``flight.c``) where there is a C compiler."""
-    lib = _native()
-    if lib is None:
-        return _fly_one_python(throw, n, dt_s)
+    """One generated throw's true flight by the core (``catchmap._core.fly``,
+    core/src/flight.cpp): (t_s, p, v, a) with shapes (n+1,) and (n+1, 3)."""
     ball = throw.ball or DEFAULT_BALL
     gust, gust_on, turn, rotation = _events([throw], n, dt_s)
     x = np.concatenate(
@@ -353,71 +318,8 @@ def _fly_one(throw: Throw, n: int, dt_s: float):
     )
     on = np.ascontiguousarray(gust_on[:, 0], dtype=np.uint8)
     out = np.empty((n + 1, 9))
-    lib.cm_fly_one(x.ctypes.data, n, dt_s, int(turn[0]), on.ctypes.data, out.ctypes.data)
+    _core.fly(x, n, dt_s, int(turn[0]), on, out)
     return np.arange(n + 1) * dt_s, out[:, :3].copy(), out[:, 3:6].copy(), out[:, 6:].copy()
-
-
-@functools.cache
-def _native():
-    """The compiled ``cm_fly_one``, or None (no C compiler, or ``CATCHMAP_NATIVE_FLIGHT=0``)."""
-    import ctypes
-
-    from catchmap.native import load_packaged
-
-    pointer, integer, real = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
-    signatures = {"cm_fly_one": (None, [pointer, integer, real, integer, pointer, pointer])}
-    flags = ("-O2", "-ffp-contract=off")
-    source = ("flight.c",)
-    return load_packaged(
-        "catchmap_flight", "catchmap.ball", source, "CATCHMAP_NATIVE_FLIGHT", signatures, flags
-    )
-
-
-def _fly_one_python(throw: Throw, n: int, dt_s: float):
-    """:func:`_fly_one` in Python (the reference of ``flight.c``)."""
-    h = dt_s / 4
-    hh, h6 = 0.5 * h, h / 6.0
-    ball = throw.ball or DEFAULT_BALL
-    k, g = -ball.drag_per_speed2, -ball.gravity
-    k_mag = ball.magnus_per_spin
-    w0, w1, w2 = (float(x) for x in np.asarray(ball.spin, dtype=float))
-    gust, gust_on, turn, rotation = _events([throw], n, dt_s)
-    gust, rotation, turn = gust[0].tolist(), rotation[0].tolist(), int(turn[0])
-    on = gust_on[:, 0].tolist()
-
-    def accel(v, e):
-        x, y, z = v
-        c = k * math.sqrt((x * x + z * z) + y * y)  # as NumPy's einsum pairs the three
-        a = [(c * x + 0.0) + e[0], (c * y + 0.0) + e[1], (c * z + g) + e[2]]
-        if k_mag:
-            a = [
-                a[0] + k_mag * (w1 * z - w2 * y),
-                a[1] + k_mag * (w2 * x - w0 * z),
-                a[2] + k_mag * (w0 * y - w1 * x),
-            ]
-        return a
-
-    p = [float(x) for x in np.asarray(throw.p_world[0], dtype=float)]
-    v = [float(x) for x in np.asarray(throw.v_release, dtype=float)]
-    ps, vs, accs = [], [], []
-    for step in range(n + 1):
-        if step == turn:
-            v = [(r[0] * v[0] + r[2] * v[2]) + r[1] * v[1] for r in rotation]  # as einsum
-        extra = gust if on[step] else (0.0, 0.0, 0.0)
-        ps.append(p), vs.append(v), accs.append(accel(v, extra))
-        if step == n:
-            break
-        for _ in range(4):
-            a1 = accel(v, extra)
-            v2 = [v[i] + hh * a1[i] for i in range(3)]
-            a2 = accel(v2, extra)
-            v3 = [v[i] + hh * a2[i] for i in range(3)]
-            a3 = accel(v3, extra)
-            v4 = [v[i] + h * a3[i] for i in range(3)]
-            a4 = accel(v4, extra)
-            p = [p[i] + h6 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]) for i in range(3)]
-            v = [v[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]) for i in range(3)]
-    return np.arange(n + 1) * dt_s, np.array(ps), np.array(vs), np.array(accs)
 
 
 def _events(throws: list[Throw], n: int, dt_s: float):
@@ -462,8 +364,8 @@ def flight_states(
 
 class FlightPredictor:
     """A ball's flight predicted from a state under a ball model: ``fly``'s integrator
-    (``flight.c``, RK4 with 4 substeps a sample; its Python reference without a compiler)
-    on a calm flight, into an array this object owns (no allocation a call, compiled).
+    (the core's, RK4 with 4 substeps a sample) on a calm flight, into an array this
+    object owns (no allocation a call).
 
     Args:
         ball: the model the flight is predicted with (an estimator's nominal ball).
@@ -481,31 +383,10 @@ class FlightPredictor:
         self._x[9:12] = np.asarray(ball.spin, dtype=float)
         self._x[15:24] = np.eye(3).ravel()
         self._calm = np.zeros(self.n + 1, dtype=np.uint8)
-        self._lib = _native()
-
-    def __getstate__(self) -> dict:
-        """What a copy is made of: all but the compiled library (loaded again)."""
-        return {**self.__dict__, "_lib": None}
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self._lib = _native()
 
     def predict(self, p, v) -> np.ndarray:
         """The flight from position ``p`` [m] and velocity ``v`` [m/s]: ``states``."""
         x = self._x
         x[0:3], x[3:6] = p, v
-        if self._lib is not None:
-            self._lib.cm_fly_one(
-                x.ctypes.data,
-                self.n,
-                self.dt_s,
-                -1,
-                self._calm.ctypes.data,
-                self.states.ctypes.data,
-            )
-            return self.states
-        throw = Throw(np.zeros(1), x[None, 0:3], v_release=x[3:6], ball=self.ball)
-        _, p_all, v_all, a_all = _fly_one_python(throw, self.n, self.dt_s)
-        self.states[:] = np.hstack([p_all, v_all, a_all])
+        _core.fly(x, self.n, self.dt_s, -1, self._calm, self.states)
         return self.states
