@@ -95,6 +95,8 @@ def test_a_stream_of_another_run_is_refused_in_one_line_and_left_alone(tmp_path,
         (
             [
                 "eval",
+                "--scenario",
+                "paper",
                 "--seed",
                 "5",
                 "--vision",
