@@ -212,6 +212,44 @@ def test_jitter_moves_the_imaged_ball_along_its_velocity():
     assert abs(lag) > 1e-5 and np.linalg.norm(np.asarray(expected[:2]) - still[:2]) > 0.01
 
 
+def test_jitter_moves_the_rendered_ball_and_leaves_the_simulation_as_it_was():
+    """Rendered, MuJoCo draws the ball where the frame's own instant has it (moved along
+    its velocity by the lag, drawn as σ z from the vision's generator); the simulation's
+    state is the same afterwards, bit for bit."""
+    import copy
+
+    from catchmap.perception.detector import find_blobs
+
+    sim = Simulation()
+    sim.reset(throw=generate_throws(1, seed=4)[0])
+    for _ in range(120):  # the ball in both cameras' views, well inside the images
+        sim.step(np.zeros(4))
+    vision = StereoVision(sim, _lens_only(frame_jitter_s=1e-3, pixel_noise=0.0), mode="rendered")
+    try:
+        before = (sim.data.geom_xpos.copy(), sim.data.xpos.copy(), sim.data.qpos.copy())
+        lag = 5e-3  # a long lag, for a move of a few pixels
+
+        def centroid(image):
+            return max(find_blobs(image, 0.5), key=lambda b: b.area).uv
+
+        v = sim.ball_velocity()
+        moved, here = centroid(vision._ballness(0, v * lag)), centroid(vision._ballness(0))
+        for a, b in zip(before, (sim.data.geom_xpos, sim.data.xpos, sim.data.qpos), strict=True):
+            np.testing.assert_array_equal(a, b)
+        cam, p = vision.cameras[0], sim.data.geom_xpos[vision.ball_geom]
+        expected = cam.project(p + v * lag)[0] - cam.project(p)[0]
+        assert np.linalg.norm(expected) > 1.0
+        np.testing.assert_allclose(moved - here, expected, atol=0.25)
+        # A frame draws its lag from the generator: sigma times its next normal.
+        vision.reset(seed=5)
+        twin = copy.deepcopy(vision.rng)
+        drawn = vision.frame(0).background
+        shift = v * (1e-3 * twin.standard_normal())
+        np.testing.assert_array_equal(drawn, vision._ballness(0, shift))
+    finally:
+        vision.close()
+
+
 def test_jitter_and_calibration_change_the_measurements_not_the_ball():
     """The same throw seen with and without the cameras' errors: the measured points move
     (a few mm), the simulated ball does not."""

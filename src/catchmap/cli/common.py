@@ -69,11 +69,6 @@ def _vision_config(args: argparse.Namespace):
     if args.vision == "ideal" and (given or args.distractor):
         flags = ", ".join(_VISION_FLAGS[k][0] for k in given) or "--distractor"
         raise CatchmapError(f"{flags} set the cameras; they mean nothing with --vision ideal")
-    if args.vision == "rendered" and "frame_jitter" in given:
-        raise CatchmapError(
-            "--frame-jitter moves the rasterized ball; MuJoCo's rendered frames have none: "
-            "drop it or use --vision stereo"
-        )
     fields = {}
     for key, value in given.items():
         flag, name, low, high = _VISION_FLAGS[key]

@@ -47,7 +47,7 @@ def _study_points(args: argparse.Namespace) -> list[argparse.Namespace]:
         return [_point(args, axis, v, **{flag: v}) for v in values]
     if axis in CAMERA_SWEEPS:
         flag = CAMERA_SWEEPS[axis]
-        if args.vision == "ideal" or (axis == "jitter" and args.vision == "rendered"):
+        if args.vision == "ideal":
             raise CatchmapError(
                 f"--sweep {axis} sets the cameras; it means nothing with --vision {args.vision}"
             )

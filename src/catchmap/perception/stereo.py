@@ -68,8 +68,8 @@ class VisionConfig:
         frame_jitter_s: each exposure happens at its time plus a normal error of this
             standard deviation [s], the measurement stamped with its nominal time
             (hardware-triggered high-speed cameras: within a line time, about 12 µs,
-            pco.panda's manual); the rendered mode's frames have none (MuJoCo renders
-            the scene at the step's instant).
+            pco.panda's manual); in both modes the ball is imaged moved along its
+            velocity by the error (rendered: MuJoCo draws it there).
         centroid_sigma_px: the detector's centroid error, each of u and v [px]: each
             measurement carries the covariance it gives through the triangulation (0: none,
             the estimator's isotropic ``meas_sigma_m`` instead). Measured at the default
@@ -242,7 +242,11 @@ class StereoVision:
         """Camera k's image of the current simulation state."""
         cfg = self.config
         if self.mode == "rendered":
-            return Frame(cfg.width, cfg.height, [], self._ballness(k), cfg.pixel_noise, self.rng)
+            shift = None
+            if cfg.frame_jitter_s > 0:  # the ball where this frame's own instant has it
+                shift = self.sim.ball_velocity() * (cfg.frame_jitter_s * self.rng.standard_normal())
+            ballness = self._ballness(k, shift)
+            return Frame(cfg.width, cfg.height, [], ballness, cfg.pixel_noise, self.rng)
         cam, radius = self.real_cameras[k], self.sim.ball.radius
         p, v = self.sim.ball_position(), self.sim.ball_velocity()
         if cfg.frame_jitter_s > 0:  # this exposure's own instant, the stamp left nominal
@@ -296,10 +300,22 @@ class StereoVision:
         )
         return hit >= 0 and int(geom[0]) != self.ball_geom and hit < distance - self.sim.ball.radius
 
-    def _ballness(self, k: int) -> np.ndarray:
+    def _ballness(self, k: int, shift=None) -> np.ndarray:
         """Camera k's rendered RGB frame keyed on the ball's colour: (R − max(G, B)) over
-        the ball material's own, so a lit ball pixel is ~1 and grey surfaces 0."""
-        self._renderer.update_scene(self.sim.data, camera=self.names[k])
+        the ball material's own, so a lit ball pixel is ~1 and grey surfaces 0. ``shift``
+        [m]: the ball drawn moved by it (the frame's own instant; its drawn position
+        alone, put back exactly once the scene is read: the simulation is not touched)."""
+        data, geom = self.sim.data, self.ball_geom
+        body = int(self.sim.model.geom_bodyid[geom])
+        saved = None if shift is None else (data.geom_xpos[geom].copy(), data.xpos[body].copy())
+        if shift is not None:
+            data.geom_xpos[geom] += shift
+            data.xpos[body] += shift
+        try:
+            self._renderer.update_scene(data, camera=self.names[k])
+        finally:
+            if saved is not None:
+                data.geom_xpos[geom], data.xpos[body] = saved
         rgb = self._renderer.render().astype(float) / 255.0
         key = rgb[:, :, 0] - np.maximum(rgb[:, :, 1], rgb[:, :, 2])
         r, g, b, _ = self.sim.model.mat_rgba[self.sim.model.geom_matid[self.ball_geom]]
