@@ -1,6 +1,6 @@
 # catchmap's real-time core (C++17, core/) and its Python binding (nanobind), built at
 # install by scikit-build-core (pyproject.toml).
-cmake_minimum_required(VERSION 3.18)
+cmake_minimum_required(VERSION 3.21)
 project(catchmap LANGUAGES NONE)
 
 include(CheckLanguage)
@@ -24,6 +24,14 @@ target_include_directories(catchmap_core PUBLIC core/include)
 target_compile_options(catchmap_core PRIVATE -ffp-contract=off -Wall -Wextra)
 set_target_properties(catchmap_core PROPERTIES
   POSITION_INDEPENDENT_CODE ON CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+
+# Built on its own (not by the Python install): the core's checks, no Python needed.
+if(NOT SKBUILD AND PROJECT_IS_TOP_LEVEL)
+  enable_testing()
+  add_executable(flight_check core/tests/flight_check.cpp)
+  target_link_libraries(flight_check PRIVATE catchmap_core)
+  add_test(NAME flight_check COMMAND flight_check)
+endif()
 
 if(SKBUILD)
   find_package(Python 3.11 COMPONENTS Interpreter Development.Module REQUIRED)

@@ -218,6 +218,8 @@ def test_jitter_moves_the_rendered_ball_and_leaves_the_simulation_as_it_was():
     state is the same afterwards, bit for bit."""
     import copy
 
+    import mujoco
+
     from catchmap.perception.detector import find_blobs
 
     sim = Simulation()
@@ -227,19 +229,32 @@ def test_jitter_moves_the_rendered_ball_and_leaves_the_simulation_as_it_was():
     vision = StereoVision(sim, _lens_only(frame_jitter_s=1e-3, pixel_noise=0.0), mode="rendered")
     try:
         before = (sim.data.geom_xpos.copy(), sim.data.xpos.copy(), sim.data.qpos.copy())
-        lag = 5e-3  # a long lag, for a move of a few pixels
+        v, lag = sim.ball_velocity(), 2e-2  # a long lag, for a move of several pixels
+        moved = vision._ballness(0, v * lag)
+        for a, b in zip(before, (sim.data.geom_xpos, sim.data.xpos, sim.data.qpos), strict=True):
+            np.testing.assert_array_equal(a, b)
+        # The image is the one of a world whose ball really is there.
+        world = mujoco.MjData(sim.model)
+        mujoco.mj_copyData(world, sim.model, sim.data)
+        index = sim.index.ball_qpos
+        world.qpos[index : index + 3] += v * lag
+        mujoco.mj_kinematics(sim.model, world)
+        real = vision.sim.data
+        try:
+            vision.sim.data = world
+            there = vision._ballness(0)
+        finally:
+            vision.sim.data = real
+        np.testing.assert_array_equal(moved, there)
 
         def centroid(image):
             return max(find_blobs(image, 0.5), key=lambda b: b.area).uv
 
-        v = sim.ball_velocity()
-        moved, here = centroid(vision._ballness(0, v * lag)), centroid(vision._ballness(0))
-        for a, b in zip(before, (sim.data.geom_xpos, sim.data.xpos, sim.data.qpos), strict=True):
-            np.testing.assert_array_equal(a, b)
-        cam, p = vision.cameras[0], sim.data.geom_xpos[vision.ball_geom]
+        cam, p = vision.real_cameras[0], sim.data.geom_xpos[vision.ball_geom]
         expected = cam.project(p + v * lag)[0] - cam.project(p)[0]
-        assert np.linalg.norm(expected) > 1.0
-        np.testing.assert_allclose(moved - here, expected, atol=0.25)
+        shifted = centroid(moved) - centroid(vision._ballness(0))
+        assert np.linalg.norm(expected) > 4.0
+        assert np.linalg.norm(shifted - expected) < 0.1 * np.linalg.norm(expected)
         # A frame draws its lag from the generator: sigma times its next normal.
         vision.reset(seed=5)
         twin = copy.deepcopy(vision.rng)
