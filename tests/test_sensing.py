@@ -362,6 +362,35 @@ def test_rendered_images_are_a_pinholes_and_the_model_holds_the_residual():
         rendered.close()
 
 
+def test_a_measurements_covariance_is_the_lensed_pixels_own():
+    """The centroid's error is in the lens's pixels: the point's covariance is σ² (JᵀJ)⁻¹
+    with J the Jacobian of each camera's lensed pixel of the point (finite differences of
+    distort ∘ project here); off the axis a barrel lens makes it larger than a pinhole's."""
+    from catchmap.perception.triangulation import point_covariance
+
+    sim = Simulation()
+    lens = StereoVision(sim, _lens_only(lens_k1=-0.2, lens_k2=0.03, distortion_error=0.0))
+    plain = StereoVision(sim, _lens_only(lens_k1=0.0))
+    p, sigma, h = np.array([0.7, 0.3, 0.6]), 0.09, 1e-6
+
+    def lensed(cam, q):
+        uv = cam.project(q)[0]
+        return np.array(cam.distort(float(uv[0]), float(uv[1]))[:2])
+
+    rows = []
+    for cam in lens.cameras:
+        rows.append(
+            np.column_stack(
+                [(lensed(cam, p + h * e) - lensed(cam, p - h * e)) / (2 * h) for e in np.eye(3)]
+            )
+        )
+    J = np.vstack(rows)
+    expected = sigma**2 * np.linalg.inv(J.T @ J)
+    np.testing.assert_allclose(point_covariance(lens.cameras, p, sigma), expected, rtol=1e-6)
+    pinhole = point_covariance(plain.cameras, p, sigma)
+    assert np.trace(expected) > 1.05 * np.trace(pinhole)
+
+
 def test_a_point_past_the_lens_fold_is_not_imaged():
     """Past the radial map's fold the polynomial would draw a far-off-axis point back
     inside the image: it is outside the lens's field, no disc."""

@@ -98,6 +98,17 @@ class PinholeCamera:
         s = 1.0 + r2 * (self.k1 + r2 * self.k2)
         return self.cx + self.f * (x * s), self.cy + self.f * (y * s), s
 
+    def lens_jacobian(self, u: float, v: float) -> np.ndarray:
+        """d(lens's image)/d(pinhole's pixel) at the pinhole's pixel (u, v), shape (2, 2):
+        s I + (2 k1 + 4 k2 r²) x xᵀ on the normalized point x (the identity on a pinhole)."""
+        if self.k1 == 0.0 and self.k2 == 0.0:
+            return np.eye(2)
+        x, y = (u - self.cx) / self.f, (v - self.cy) / self.f
+        r2 = x * x + y * y
+        s = 1.0 + r2 * (self.k1 + r2 * self.k2)
+        ds = 2.0 * self.k1 + 4.0 * self.k2 * r2
+        return np.array([[s + ds * x * x, ds * x * y], [ds * x * y, s + ds * y * y]])
+
     def scale_at_image(self, uv) -> float:
         """The lens's scale r_d / r at the lens's image point ``uv`` (1 on a pinhole)."""
         if self.k1 == 0.0 and self.k2 == 0.0:

@@ -58,9 +58,10 @@ def triangulate(cameras: list[PinholeCamera], uvs: list[np.ndarray], refine: int
 
 def point_covariance(cameras: list[PinholeCamera], p: np.ndarray, sigma_px: float) -> np.ndarray:
     """The covariance [m²] of a point triangulated at ``p`` from centroids with independent
-    errors of ``sigma_px`` pixels in u and v, to first order: σ² (JᵀJ)⁻¹, J the stacked
-    projection Jacobians at ``p``, shape (3, 3). Two cameras facing each other see depth
-    along their baseline poorly: this says how poorly, axis by axis. NaN where the
+    errors of ``sigma_px`` pixels in u and v of the lens's image, to first order:
+    σ² (JᵀJ)⁻¹, J the stacked Jacobians of each camera's lensed pixel at ``p`` (the lens's
+    at the pinhole's projection times it), shape (3, 3). Two cameras facing each other see
+    depth along their baseline poorly: this says how poorly, axis by axis. NaN where the
     geometry is degenerate."""
     p = np.ascontiguousarray(p, dtype=float)
     lib = native.library()
@@ -71,12 +72,21 @@ def point_covariance(cameras: list[PinholeCamera], p: np.ndarray, sigma_px: floa
             packed.ctypes.data, len(cameras), p.ctypes.data, sigma_px, cov.ctypes.data
         )
         return cov if ok else np.full((3, 3), np.nan)
-    J = np.vstack([_projection_jacobian(cam, p)[1] for cam in cameras])
+    J = np.vstack([_lensed_jacobian(cam, p) for cam in cameras])
     H = J.T @ J
     if not np.linalg.det(H) > 0:
         return np.full((3, 3), np.nan)
     cov = sigma_px**2 * np.linalg.inv(H)
     return 0.5 * (cov + cov.T)
+
+
+def _lensed_jacobian(cam: PinholeCamera, p: np.ndarray) -> np.ndarray:
+    """The Jacobian of camera ``cam``'s lensed pixel of ``p`` with respect to the world
+    point, shape (2, 3)."""
+    uv, J = _projection_jacobian(cam, p)
+    if cam.k1 == 0.0 and cam.k2 == 0.0:
+        return J
+    return cam.lens_jacobian(float(uv[0]), float(uv[1])) @ J
 
 
 def _projection_jacobian(cam: PinholeCamera, p: np.ndarray):

@@ -376,12 +376,30 @@ double cm_triangulate(const double *cams, const double *uvs, int n, int refine, 
 /* triangulation.point_covariance: sigma^2 (J^T J)^-1 of the point p seen by n cameras, J
  * the stacked projection Jacobians at p, into cov (3 x 3, row-major). Returns 0 where J^T J
  * is singular (cov untouched). */
+/* camera.PinholeCamera.lens_jacobian times J (2 x 3), in place: the Jacobian of the lens's
+ * image of the point whose pinhole pixel is uv. */
+static void lens_jacobian(const double *cam, const double uv[2], double J[2][3])
+{
+    const double f = cam[24], cx = cam[25], cy = cam[26], k1 = cam[27], k2 = cam[28];
+    if (k1 == 0.0 && k2 == 0.0) return;
+    const double x = (uv[0] - cx) / f, y = (uv[1] - cy) / f;
+    const double r2 = x * x + y * y;
+    const double s = 1.0 + r2 * (k1 + r2 * k2);
+    const double ds = 2.0 * k1 + 4.0 * k2 * r2;
+    const double M[2][2] = {{s + ds * x * x, ds * x * y}, {ds * x * y, s + ds * y * y}};
+    for (int j = 0; j < 3; j++) {
+        const double a = J[0][j], b = J[1][j];
+        J[0][j] = M[0][0] * a + M[0][1] * b, J[1][j] = M[1][0] * a + M[1][1] * b;
+    }
+}
+
 int cm_point_covariance(const double *cams, int n, const double *p, double sigma, double *cov)
 {
     double H[3][3] = {{0}};
     for (int k = 0; k < n; k++) {
         double uv[2], J[2][3];
         project_jacobian(cams + CAM * k, p, uv, J);
+        lens_jacobian(cams + CAM * k, uv, J); /* the centroid's error is the lens's pixels' */
         for (int row = 0; row < 2; row++)
             for (int i = 0; i < 3; i++)
                 for (int j = 0; j < 3; j++) H[i][j] += J[row][i] * J[row][j];
