@@ -86,16 +86,21 @@ class PinholeCamera:
         t = self.fold_r2
         return math.sqrt(t) * (1.0 + t * (self.k1 + t * self.k2)) <= corner
 
+    def _radial(self, u: float, v: float) -> tuple[float, float, float, float]:
+        """The normalized point (x, y) of pixel (u, v), its r², and the lens's scale
+        1 + k1 r² + k2 r⁴ there."""
+        x, y = (u - self.cx) / self.f, (v - self.cy) / self.f
+        r2 = x * x + y * y
+        return x, y, r2, 1.0 + r2 * (self.k1 + r2 * self.k2)
+
     def distort(self, u: float, v: float) -> tuple[float, float, float]:
         """The lens's image (u, v) [px] of the pinhole's pixel (u, v), and the lens's scale
         there, r_d / r (1 on a pinhole; 0 past the lens's fold: not imaged)."""
         if self.k1 == 0.0 and self.k2 == 0.0:
             return u, v, 1.0
-        x, y = (u - self.cx) / self.f, (v - self.cy) / self.f
-        r2 = x * x + y * y
+        x, y, r2, s = self._radial(u, v)
         if r2 > self.fold_r2:
             return u, v, 0.0
-        s = 1.0 + r2 * (self.k1 + r2 * self.k2)
         return self.cx + self.f * (x * s), self.cy + self.f * (y * s), s
 
     def lens_jacobian(self, u: float, v: float) -> np.ndarray:
@@ -103,9 +108,7 @@ class PinholeCamera:
         s I + (2 k1 + 4 k2 r²) x xᵀ on the normalized point x (the identity on a pinhole)."""
         if self.k1 == 0.0 and self.k2 == 0.0:
             return np.eye(2)
-        x, y = (u - self.cx) / self.f, (v - self.cy) / self.f
-        r2 = x * x + y * y
-        s = 1.0 + r2 * (self.k1 + r2 * self.k2)
+        x, y, r2, s = self._radial(u, v)
         ds = 2.0 * self.k1 + 4.0 * self.k2 * r2
         return np.array([[s + ds * x * x, ds * x * y], [ds * x * y, s + ds * y * y]])
 
@@ -114,9 +117,7 @@ class PinholeCamera:
         if self.k1 == 0.0 and self.k2 == 0.0:
             return 1.0
         ideal = self.undistort(uv)
-        x, y = (float(ideal[0]) - self.cx) / self.f, (float(ideal[1]) - self.cy) / self.f
-        r2 = x * x + y * y
-        return 1.0 + r2 * (self.k1 + r2 * self.k2)
+        return self._radial(float(ideal[0]), float(ideal[1]))[3]
 
     def undistort(self, uv) -> np.ndarray:
         """The pinhole's pixel (u, v) of the lens's image point ``uv``: the radial map's

@@ -58,13 +58,14 @@ class VisionConfig:
             calibration's real error, not a published figure.
         lens_k1, lens_k2: the real lenses' radial distortion (Brown's model as OpenCV's
             k1, k2, on the normalized image; :class:`PinholeCamera`); default -0.1, 0: a
-            mild barrel, 9 px at these images' corners, a judgement for a 70° machine-vision
-            lens, not a published figure. distortion_error: the calibration's lens model,
-            by which each centroid is corrected before the triangulation, has each camera's
-            coefficients off by this fraction (its sign drawn once from ``seed``); default
-            0.02: 0.2-0.3 px left where the pinhole's corner is imaged, 0.4-0.5 px at the
-            images' corners, at and above a good calibration's RMS reprojection error
-            (0.1-0.3 px): a pessimistic judgement.
+            mild barrel (a pinhole corner of these images moved 8.7 px), a judgement for a
+            70° machine-vision lens, not a published figure. distortion_error: the
+            calibration's lens model, by which each centroid is corrected before the
+            triangulation, has each camera's coefficients off by this fraction (its sign
+            drawn once from ``seed``); default 0.02: 0.22-0.27 px left where the pinhole's
+            corner is imaged, 0.37-0.47 px at the images' corners, at and above a good
+            calibration's RMS reprojection error (0.1-0.3 px): a pessimistic judgement
+            (``scripts/experiments/lens_residual.py``).
         frame_jitter_s: each exposure happens at its time plus a normal error of this
             standard deviation [s], the measurement stamped with its nominal time
             (hardware-triggered high-speed cameras: within a line time, about 12 µs,

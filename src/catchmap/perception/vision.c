@@ -195,16 +195,24 @@ static int solve3(double A[3][3], double b[3], double x[3])
  * lens's radial distortion k1, k2 and the r^2 of its fold (camera.PinholeCamera.packed). */
 enum { CAM = 30 };
 
+/* camera.PinholeCamera._radial: the normalized point x, y of pixel uv, its r2, and the
+ * lens's scale 1 + k1 r2 + k2 r2^2 there. */
+static double radial(const double *cam, const double uv[2], double *x, double *y, double *r2)
+{
+    *x = (uv[0] - cam[25]) / cam[24], *y = (uv[1] - cam[26]) / cam[24];
+    *r2 = *x * *x + *y * *y;
+    return 1.0 + *r2 * (cam[27] + *r2 * cam[28]);
+}
+
 /* camera.PinholeCamera.distort: the lens's image of the pinhole's pixel uv, in place;
  * returns the lens's scale there (0: past the fold, not imaged). */
 static double distort(const double *cam, double uv[2])
 {
-    const double f = cam[24], cx = cam[25], cy = cam[26], k1 = cam[27], k2 = cam[28];
-    if (k1 == 0.0 && k2 == 0.0) return 1.0;
-    const double x = (uv[0] - cx) / f, y = (uv[1] - cy) / f;
-    const double r2 = x * x + y * y;
+    const double f = cam[24], cx = cam[25], cy = cam[26];
+    if (cam[27] == 0.0 && cam[28] == 0.0) return 1.0;
+    double x, y, r2;
+    const double s = radial(cam, uv, &x, &y, &r2);
     if (r2 > cam[29]) return 0.0;
-    const double s = 1.0 + r2 * (k1 + r2 * k2);
     uv[0] = cx + f * (x * s), uv[1] = cy + f * (y * s);
     return s;
 }
@@ -233,13 +241,10 @@ static void undistort(const double *cam, double uv[2])
 /* camera.PinholeCamera.scale_at_image: the lens's scale at its image point uv. */
 static double scale_at_image(const double *cam, const double uv[2])
 {
-    const double f = cam[24], cx = cam[25], cy = cam[26], k1 = cam[27], k2 = cam[28];
-    if (k1 == 0.0 && k2 == 0.0) return 1.0;
-    double ideal[2] = {uv[0], uv[1]};
+    if (cam[27] == 0.0 && cam[28] == 0.0) return 1.0;
+    double ideal[2] = {uv[0], uv[1]}, x, y, r2;
     undistort(cam, ideal);
-    const double x = (ideal[0] - cx) / f, y = (ideal[1] - cy) / f;
-    const double r2 = x * x + y * y;
-    return 1.0 + r2 * (k1 + r2 * k2);
+    return radial(cam, ideal, &x, &y, &r2);
 }
 
 static void project(const double *cam, const double p[3], double uv[2], double x[3])
@@ -380,11 +385,10 @@ double cm_triangulate(const double *cams, const double *uvs, int n, int refine, 
  * image of the point whose pinhole pixel is uv. */
 static void lens_jacobian(const double *cam, const double uv[2], double J[2][3])
 {
-    const double f = cam[24], cx = cam[25], cy = cam[26], k1 = cam[27], k2 = cam[28];
+    const double k1 = cam[27], k2 = cam[28];
     if (k1 == 0.0 && k2 == 0.0) return;
-    const double x = (uv[0] - cx) / f, y = (uv[1] - cy) / f;
-    const double r2 = x * x + y * y;
-    const double s = 1.0 + r2 * (k1 + r2 * k2);
+    double x, y, r2;
+    const double s = radial(cam, uv, &x, &y, &r2);
     const double ds = 2.0 * k1 + 4.0 * k2 * r2;
     const double M[2][2] = {{s + ds * x * x, ds * x * y}, {ds * x * y, s + ds * y * y}};
     for (int j = 0; j < 3; j++) {
