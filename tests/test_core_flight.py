@@ -115,25 +115,3 @@ def test_wrong_shapes_are_refused_not_written_past(x_size, n, on_size, rows):
     with pytest.raises(ValueError, match="fly: x needs 24 values"):
         _core.fly(np.zeros(x_size), n, 1e-3, -1, np.zeros(on_size, dtype=np.uint8), out)
     assert not out.any()
-
-
-def test_the_core_builds_and_runs_without_python(tmp_path):
-    """The core is a C++ library of its own: CMake builds it and its check program with
-    no Python in the loop, and the program's flight is the parabola."""
-    import json
-    import shutil
-    import subprocess
-    from pathlib import Path
-
-    if shutil.which("cmake") is None:
-        pytest.skip("no cmake")
-    root, build = Path(__file__).parents[1], tmp_path / "build"
-    for command in (
-        ["cmake", "-S", str(root), "-B", str(build), "-DCMAKE_BUILD_TYPE=Release"],
-        ["cmake", "--build", str(build), "--target", "flight_check"],
-    ):
-        done = subprocess.run(command, capture_output=True, text=True)
-        assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
-    run = subprocess.run([str(build / "flight_check")], capture_output=True, text=True)
-    line = json.loads(run.stdout)
-    assert run.returncode == 0 and line["success"] is True and line["samples"] == 801

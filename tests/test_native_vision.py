@@ -1,16 +1,15 @@
 """The compiled vision path (perception/vision.c) against the Python modules it replaces:
-image formation and blobs bit for bit, triangulation and the filter to rounding, a whole
-stereo throw to 1e-9, and the fallback where there is no compiler."""
+image formation and blobs bit for bit, triangulation to rounding, a whole stereo throw to
+1e-9, and the fallback where there is no compiler. (The filter is the core's alone:
+tests/test_estimator.py.)"""
 
 import numpy as np
 import pytest
 
-from catchmap.ball.flight import integrate_flight
 from catchmap.ball.scenarios import generate_throws
 from catchmap.evaluation.episode import build_rig, run_throw
 from catchmap.perception import native
 from catchmap.perception.detector import find_blobs
-from catchmap.perception.estimator import BallEstimator
 from catchmap.perception.image import Frame, background
 from catchmap.perception.stereo import StereoVision
 from catchmap.perception.triangulation import point_covariance, triangulate
@@ -107,33 +106,6 @@ def test_the_point_covariance_agrees_to_rounding(reference):
         np.testing.assert_array_equal(vision._covariance(vision.cameras, p), cov)
         cov_ref = reference(point_covariance, vision.cameras, p, 0.09)
         np.testing.assert_allclose(cov, cov_ref, rtol=1e-12, atol=0)
-
-
-def _filtered(seed: int):
-    """The estimator's states along a noisy flight with lost frames, outliers and a
-    deflection, and its counters; odd seeds tell it each measurement's covariance."""
-    estimator, rng = BallEstimator(), np.random.default_rng(seed)
-    cov = np.array([[4e-6, 1e-6, 0.0], [1e-6, 5e-5, 2e-6], [0.0, 2e-6, 3e-6]]) if seed % 2 else None
-    t, p, _ = integrate_flight(np.array([3.0, 0.2, 1.0]), np.array([-6.0, 0.1, 3.0]), 0.5)
-    states = []
-    for k in range(len(t)):
-        z = p[k] + rng.normal(0.0, 0.005, 3) + (k > 300) * (t[k] - t[300]) * np.array([0, 3.0, 0])
-        if rng.random() < 0.03:
-            z = z + 0.3  # an outlier
-        estimator.update(t[k], z if rng.random() > 0.05 else None, cov)
-        s = estimator.state_at(t[k] + 0.002)
-        states.append(np.concatenate([s.p, s.v, s.a]) if s.valid else np.full(9, np.nan))
-    counters = (estimator.accepted, estimator.rejected, estimator.manoeuvres)
-    return np.array(states), counters
-
-
-@pytest.mark.parametrize("seed", range(4))
-def test_the_filter_agrees_to_rounding(reference, seed):
-    states, counters = _filtered(seed)
-    states_ref, counters_ref = reference(_filtered, seed)
-    assert counters == counters_ref and counters[2] == 1  # the deflection was followed
-    np.testing.assert_array_equal(np.isnan(states), np.isnan(states_ref))
-    np.testing.assert_allclose(states, states_ref, rtol=0, atol=1e-9, equal_nan=True)
 
 
 def test_a_stereo_throw_gives_the_python_record(reference):

@@ -3,9 +3,12 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 
+#include <algorithm>
 #include <cstdint>
+#include <initializer_list>
 #include <string>
 
+#include "catchmap/estimator.hpp"
 #include "catchmap/flight.hpp"
 
 namespace nb = nanobind;
@@ -15,6 +18,10 @@ namespace {
 using Params = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 using Flags = nb::ndarray<const std::uint8_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 using Rows = nb::ndarray<double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+using Vec = nb::ndarray<const double, nb::shape<3>, nb::c_contig, nb::device::cpu>;
+using Cov = nb::ndarray<const double, nb::shape<3, 3>, nb::c_contig, nb::device::cpu>;
+using Out9 = nb::ndarray<double, nb::shape<9>, nb::c_contig, nb::device::cpu>;
+using Array = nb::ndarray<nb::numpy, double>;
 
 void fly(Params x, int n, double dt, int turn, Flags on, Rows out) {
   const auto samples = static_cast<std::size_t>(n) + 1;
@@ -24,6 +31,71 @@ void fly(Params x, int n, double dt, int turn, Flags on, Rows out) {
                            " values, on n + 1 flags, out (n + 1, 9) rows")
                               .c_str());
   catchmap::fly(x.data(), n, dt, turn, on.data(), out.data());
+}
+
+// A copy of n doubles as a NumPy array of the given shape (owned by Python).
+Array copy_of(const double* data, std::initializer_list<std::size_t> shape) {
+  std::size_t size = 1;
+  for (auto s : shape) size *= s;
+  auto* values = new double[size];
+  std::copy(data, data + size, values);
+  nb::capsule owner(values, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+  return Array(values, shape, owner);
+}
+
+void bind_estimator(nb::module_& m) {
+  using catchmap::BallEstimator;
+  nb::class_<BallEstimator>(m, "BallEstimator",
+                            "The ball's extended Kalman filter (catchmap/estimator.hpp).")
+      .def(
+          "__init__",
+          [](BallEstimator* self, nb::tuple settings, nb::tuple ball) {
+            if (settings.size() != 8 || ball.size() != 6)
+              throw nb::value_error("BallEstimator: 8 settings and 6 ball values");
+            catchmap::EstimatorConfig c;
+            double* fields[] = {&c.meas_sigma_m,        &c.accel_sigma, &c.init_speed_sigma,
+                                &c.confirm_speed_sigma, &c.gate,        &c.lost_after_s,
+                                &c.max_predict_s,       &c.manoeuvre_s};
+            for (std::size_t i = 0; i < 8; i++) *fields[i] = nb::cast<double>(settings[i]);
+            catchmap::BallModel b;
+            double* values[] = {&b.k, &b.g, &b.magnus, b.w, b.w + 1, b.w + 2};
+            for (std::size_t i = 0; i < 6; i++) *values[i] = nb::cast<double>(ball[i]);
+            new (self) BallEstimator(c, b);
+          },
+          nb::arg("settings"), nb::arg("ball"),
+          "settings: the EstimatorConfig's 8 values in its order; ball: k, g, magnus, spin.")
+      .def(nb::init<const BallEstimator&>(), nb::arg("other"), "A copy, its track included.")
+      .def("reset", &BallEstimator::reset)
+      .def(
+          "update",
+          [](BallEstimator& e, double t, nb::handle p, nb::handle cov) {
+            const double* pp = p.is_none() ? nullptr : nb::cast<Vec>(p, false).data();
+            const double* cc = cov.is_none() ? nullptr : nb::cast<Cov>(cov, false).data();
+            return e.update(t, pp, cc);
+          },
+          nb::arg("t"), nb::arg("p").none(), nb::arg("cov").none(),
+          "Fuse a position (None: a lost frame) at exposure time t; whether it was taken.")
+      .def(
+          "state_at",
+          [](const BallEstimator& e, double t, Out9 out) { return e.state_at(t, out.data()); },
+          nb::arg("t"), nb::arg("out").noconvert(),
+          "p, v, a at time t into out (9 values); False where it cannot answer.")
+      .def_prop_ro("tracking", &BallEstimator::tracking)
+      .def_prop_ro("confirmed", &BallEstimator::confirmed)
+      .def_prop_ro("time", &BallEstimator::time)
+      .def_prop_ro("last_measurement", &BallEstimator::last_measurement)
+      .def_prop_ro("time_confirmed", &BallEstimator::time_confirmed)
+      .def_prop_ro("accepted", &BallEstimator::accepted)
+      .def_prop_ro("rejected", &BallEstimator::rejected)
+      .def_prop_ro("manoeuvres", &BallEstimator::manoeuvres)
+      // Copies, owned by their arrays (not views into the estimator).
+      .def_prop_ro(
+          "state", [](const BallEstimator& e) { return copy_of(e.state().data(), {6}); },
+          nb::rv_policy::automatic)
+      .def_prop_ro(
+          "covariance",
+          [](const BallEstimator& e) { return copy_of(e.covariance().data(), {6, 6}); },
+          nb::rv_policy::automatic);
 }
 
 }  // namespace
@@ -36,4 +108,5 @@ NB_MODULE(_core, m) {
         nb::arg("on").noconvert(), nb::arg("out").noconvert(),
         nb::call_guard<nb::gil_scoped_release>(),
         "One ball flight into `out`, (n + 1, 9) rows of p, v, a (catchmap/flight.hpp).");
+  bind_estimator(m);
 }

@@ -1,25 +1,24 @@
 """Ball-state estimation from triangulated measurements: a drag-aware extended Kalman filter.
 
-State (p, v) in the world frame; the prediction integrates the flight model of
-:mod:`catchmap.ball.flight` (gravity and quadratic drag), so the reported acceleration is the
-model's at the estimated velocity. Measurements arrive late (latency): the filter keeps its
-state at the last exposure time and predicts forward to now for the controller. Outliers
-are gated on the Mahalanobis distance; lost frames are bridged by prediction; the track is
-confirmed (the motion start t0) once the velocity is known well enough.
+The filter is the real-time core's (``core/src/estimator.cpp``, bound as
+``catchmap._core.BallEstimator``); this module holds its settings and its Python face.
+State (p, v) in the world frame; the prediction integrates the ball's flight model, so the
+reported acceleration is the model's at the estimated velocity. Outliers are gated on the
+Mahalanobis distance; lost frames are bridged by prediction; the track is confirmed (the
+motion start t0) once the velocity is known well enough; a run of gated measurements that
+is a flight of its own restarts the track on that new path.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
-from catchmap.ball.flight import acceleration, integrate_flight
+from catchmap import _core
 from catchmap.ball.params import DEFAULT_BALL, BallParams
 from catchmap.control.types import BallState
 from catchmap.errors import InvalidParameter
-from catchmap.perception import native
 
 
 @dataclass(frozen=True)
@@ -57,275 +56,161 @@ class EstimatorConfig:
     manoeuvre_s: float = 0.008
 
     def __post_init__(self) -> None:
-        if (
-            min(
-                self.meas_sigma_m,
-                self.accel_sigma,
-                self.init_speed_sigma,
-                self.confirm_speed_sigma,
-                self.gate,
-                self.lost_after_s,
-                self.max_predict_s,
-                self.manoeuvre_s,
-            )
-            <= 0
-        ):
+        if not all(getattr(self, f.name) > 0 for f in fields(self)):  # NaN is not > 0
             raise InvalidParameter("estimator settings must all be positive")
 
 
-# A measured ball is within this of the world origin, and no faster than this between two
-# samples: [m], [m/s].
+# What the filter holds to (the core's kMaxRangeM, kMaxSpeedMps, kManoeuvreSamples): a
+# measured ball within this of the world origin [m], no faster than this between two
+# samples [m/s]; a new path fitted to no fewer measurements than this (fewer, at a slow
+# camera, give a velocity too uncertain to restart on: at 250 fps three over 8 ms lost 4
+# of 40 catches).
 MAX_RANGE_M = 50.0
 MAX_SPEED_MPS = 100.0
-# A new path is fitted to no fewer measurements than this: fewer, at a slow camera, give a
-# velocity too uncertain to restart on (at 250 fps three over 8 ms lost 4 of 40 catches).
 MANOEUVRE_SAMPLES = 8
-# What a Kalman update did (the compiled filter's codes).
-_FUSED, _GATED, _NOT_FINITE = 0, 1, 2
+_SETTINGS = (
+    "meas_sigma_m",
+    "accel_sigma",
+    "init_speed_sigma",
+    "confirm_speed_sigma",
+    "gate",
+    "lost_after_s",
+    "max_predict_s",
+    "manoeuvre_s",
+)
 
 
-def _plausible(p_meas) -> np.ndarray | None:
-    """A finite measurement in the scene, else None (no measurement)."""
-    if p_meas is None:
-        return None
-    p = np.asarray(p_meas, dtype=float)
-    if p.shape != (3,):
-        return None
-    # np.isfinite and np.abs on floats: every coordinate finite and within range.
-    if not all(math.isfinite(x) and abs(x) <= MAX_RANGE_M for x in p.tolist()):
-        return None
-    return p
+def ball_model(ball: BallParams) -> tuple[float, ...]:
+    """The core's BallModel of a ball: minus the drag per speed², minus gravity, the
+    Magnus coefficient (0: no lift) and the spin [rad/s]."""
+    magnus = ball.magnus_per_spin if ball.lift_coefficient > 0 else 0.0
+    return (-ball.drag_per_speed2, -ball.gravity, magnus, *(float(w) for w in ball.spin))
 
 
 class BallEstimator:
-    """The extended Kalman filter of the ball's flight."""
+    """The extended Kalman filter of the ball's flight: the core's
+    (``core/src/estimator.cpp``), which checks every input and allocates nothing; this
+    class turns Python values into its arrays.
+
+    The prediction integrates the ball's flight model (gravity, quadratic drag and the
+    Magnus lift of the ball's spin, where it has one) by RK4; its covariance follows the
+    drag's linearization. Measurements arrive late (latency): the filter keeps its state
+    at the last exposure time and predicts forward to now for the controller.
+    """
 
     def __init__(
         self, config: EstimatorConfig = EstimatorConfig(), ball: BallParams = DEFAULT_BALL
     ) -> None:
         self.config, self.ball = config, ball
-        self._isotropic = config.meas_sigma_m**2 * np.eye(3)
-        # The compiled filter knows gravity and drag only: a spinning model runs in Python.
-        self._lib = native.library() if ball.lift_coefficient == 0 else None
-        # Its arrays, at addresses taken once (NumPy's address costs microseconds): the
-        # state and covariance are moved into these where they are new (see _addresses).
-        self._x, self._P, self._z, self._R, self._out = (
-            np.empty(6),
-            np.empty((6, 6)),
-            np.empty(3),
-            np.empty((3, 3)),
-            np.empty(9),
-        )
-        self._x_at, self._P_at, self._z_at, self._R_at, self._out_at = (
-            a.ctypes.data for a in (self._x, self._P, self._z, self._R, self._out)
-        )
-        self.reset()
+        settings = tuple(float(getattr(config, name)) for name in _SETTINGS)
+        self._core = _core.BallEstimator(settings, ball_model(ball))
+        self._out = np.empty(9)  # state_at's answer
 
     def reset(self) -> None:
-        self.x = None  # (p, v), shape (6,)
-        self.P = None
-        self.t_s = None  # time the state refers to
-        self.t_last_meas = None
-        self.confirmed = False
-        self.t_confirmed = None
-        self.rejected = 0
-        self.accepted = 0
-        self.manoeuvres = 0  # restarts on a new path
-        self._gated: list = []  # the gated measurements in a row: (t [s], p [m])
+        """Forget the track."""
+        self._core.reset()
 
-    # --- filter ----------------------------------------------------------------------------
+    def __deepcopy__(self, memo) -> BallEstimator:
+        """A copy with the same track (the core's state copied whole)."""
+        twin = BallEstimator.__new__(BallEstimator)
+        twin.config, twin.ball, twin._out = self.config, self.ball, np.empty(9)
+        twin._core = _core.BallEstimator(self._core)
+        return twin
 
-    def _predict(self, dt: float) -> None:
-        if dt <= 0:
-            return
-        if self._lib is not None:
-            q = self.config.accel_sigma**2
-            x_at, P_at = self._addresses()
-            self._lib.cm_predict(x_at, P_at, dt, self.ball.drag_per_speed2, self.ball.gravity, q)
-            return
-        _, p, v = integrate_flight(self.x[:3], self.x[3:], dt, dt_s=dt, substeps=1, ball=self.ball)
-        vel = self.x[3:]
-        speed = max(np.linalg.norm(vel), 1e-9)
-        da_dv = -self.ball.drag_per_speed2 * (speed * np.eye(3) + np.outer(vel, vel) / speed)
-        F = np.eye(6)
-        F[:3, 3:] = dt * np.eye(3)
-        F[3:, 3:] += dt * da_dv
-        q = self.config.accel_sigma**2
-        G = np.vstack([0.5 * dt**2 * np.eye(3), dt * np.eye(3)])
-        self.x = np.concatenate([p[-1], v[-1]])
-        self.P = F @ self.P @ F.T + q * G @ G.T
+    def __getstate__(self) -> dict:
+        if self._core.tracking:
+            raise TypeError("a BallEstimator with a track cannot be pickled; reset() it first")
+        return {"config": self.config, "ball": self.ball}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["config"], state["ball"])
 
     def update(self, t_s: float, p_meas: np.ndarray | None, cov: np.ndarray | None = None) -> bool:
         """Bring the filter to exposure time ``t_s`` and fuse a measurement (None: a lost or
         occluded frame) with its covariance ``cov`` [m²], shape (3, 3) (None, or one that
-        is not a finite positive-definite 3 × 3: ``meas_sigma_m`` on every axis). Returns
-        whether a measurement was accepted."""
+        is not a finite positive-definite 3 × 3: ``meas_sigma_m`` on every axis). A
+        position that is not 3 finite floats within ``MAX_RANGE_M`` is no measurement; a
+        time that is not finite or not after the state's is refused. Returns whether a
+        measurement was taken."""
         try:
             t_s = float(t_s)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             return False
-        if not np.isfinite(t_s) or (self.t_s is not None and t_s <= self.t_s):
-            self.rejected += 1  # a stamp that is not finite or not after the state's
-            return False
-        p_meas = _plausible(p_meas)
-        R = None if p_meas is None else self._noise(cov)
-        if self.x is None:
-            if p_meas is None:
-                return False
-            self._start(t_s, p_meas, R)
-            return True
-        if p_meas is not None and self.accepted < 3 and not self._consistent(t_s, p_meas):
-            # Among the first samples, one that implies an impossible speed starts the
-            # track anew: either it or the one before is an outlier.
-            self._start(t_s, p_meas, R)
-            return True
-        self._predict(t_s - self.t_s)
-        self.t_s = t_s
-        if p_meas is None:
-            self._check_lost(t_s)
-            return False
-        fused = self._fuse(p_meas, R)
-        if fused == _GATED:
-            self.rejected += 1
-            self._gated.append((t_s, p_meas, R))
-            if self._new_path():
-                return True
-            self._check_lost(t_s)
-            return False
-        self._gated.clear()
-        if fused == _NOT_FINITE:
-            self.reset()  # never keep a state that is not finite
-            return False
-        self.t_last_meas = t_s
-        self.accepted += 1
-        if (
-            not self.confirmed
-            and np.sqrt(np.max(np.diag(self.P)[3:])) < self.config.confirm_speed_sigma
-        ):
-            self.confirmed, self.t_confirmed = True, t_s
-        return True
-
-    def _noise(self, cov) -> np.ndarray:
-        """The measurement's covariance R [m²], shape (3, 3): ``cov`` where it is one
-        (finite, symmetric, positive definite by its leading minors), else the bound."""
-        if cov is None:
-            return self._isotropic
-        try:
-            R = np.asarray(cov, dtype=float)
-            (a, b, c), (d, e, f), (g, h, i) = R.tolist()
-        except (TypeError, ValueError):
-            return self._isotropic
-        minor = a * e - b * d
-        det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
-        tol = 1e-9 * (abs(a) + abs(e) + abs(i))
-        symmetric = abs(b - d) <= tol and abs(c - g) <= tol and abs(f - h) <= tol
-        if symmetric and a > 0 and minor > 0 and det > 0 and math.isfinite(det + a + e + i):
-            return R
-        return self._isotropic
-
-    def _fuse(self, p_meas: np.ndarray, R: np.ndarray) -> int:
-        """The Kalman update with a position measurement of covariance R, gated once the
-        track has more than three: ``_FUSED``, ``_GATED`` (state unchanged) or
-        ``_NOT_FINITE``."""
-        gate = self.config.gate if self.accepted > 3 else 0.0
-        if self._lib is not None:
-            self._z[:], self._R[:] = p_meas, R
-            x_at, P_at = self._addresses()
-            return self._lib.cm_update(x_at, P_at, self._z_at, self._R_at, gate)
-        S = self.P[:3, :3] + R
-        y = p_meas - self.x[:3]
-        if gate > 0 and y @ np.linalg.solve(S, y) > gate:
-            return _GATED
-        K = np.linalg.solve(S, self.P[:3, :]).T
-        self.x = self.x + K @ y
-        self.P = (np.eye(6) - K[:, :3] @ np.eye(3, 6)) @ self.P
-        self.P = 0.5 * (self.P + self.P.T)
-        finite = np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P))
-        return _FUSED if finite else _NOT_FINITE
-
-    def _addresses(self) -> tuple[int, int]:
-        """The addresses of x and P for the compiled filter, which updates them in place:
-        a new state or covariance (a start, a restart) is first copied into the fixed
-        buffers, and x and P are those buffers from then on."""
-        if self.x is not self._x:
-            self._x[:] = self.x
-            self.x = self._x
-        if self.P is not self._P:
-            self._P[:] = self.P
-            self.P = self._P
-        return self._x_at, self._P_at
-
-    def _new_path(self) -> bool:
-        """Restart from the gated measurements in a row where they are a flight of their
-        own (see ``manoeuvre_s``): position and velocity by least squares under gravity,
-        their covariance from the fit (with the run's mean measurement covariance). Returns
-        whether it restarted."""
-        gated = self._gated
-        if len(gated) < MANOEUVRE_SAMPLES or gated[-1][0] - gated[0][0] < self.config.manoeuvre_s:
-            return False
-        t = np.array([m[0] for m in gated]) - gated[-1][0]
-        p = np.array([m[1] for m in gated])
-        fall = 0.5 * np.outer(t**2, [0.0, 0.0, -self.ball.gravity])
-        A = np.column_stack([np.ones_like(t), t])
-        coef, *_ = np.linalg.lstsq(A, p - fall)
-        rms = np.sqrt(np.mean((A @ coef + fall - p) ** 2))
-        speed = float(np.linalg.norm(coef[1]))
-        if not (rms <= 3 * self.config.meas_sigma_m and 1.0 <= speed <= MAX_SPEED_MPS):
-            del gated[: len(gated) // 2]  # not one flight: outliers; keep looking
-            return False
-        R = np.mean([m[2] for m in gated], axis=0)
-        self.x = np.concatenate([coef[0], coef[1]])
-        self.P = np.kron(np.linalg.inv(A.T @ A), R)
-        self.t_s = self.t_last_meas = gated[-1][0]
-        self.manoeuvres += 1
-        gated.clear()
-        return True
-
-    def _start(self, t_s, p, R):
-        self.x = np.concatenate([p, np.zeros(3)])
-        self.P = np.zeros((6, 6))
-        self.P[:3, :3] = R
-        self.P[3:, 3:] = self.config.init_speed_sigma**2 * np.eye(3)
-        self.t_s = self.t_last_meas = t_s
-        self.accepted = 1
-
-    def _consistent(self, t_s: float, p: np.ndarray) -> bool:
-        """Whether a measurement could follow the last one (speed below MAX_SPEED_MPS)."""
-        speed = np.linalg.norm(p - self.x[:3]) / max(t_s - self.t_s, 1e-6)
-        return bool(speed <= MAX_SPEED_MPS)
-
-    def _check_lost(self, t_s):
-        if self.t_last_meas is not None and t_s - self.t_last_meas > self.config.lost_after_s:
-            self.reset()
-
-    # --- output ----------------------------------------------------------------------------
+        return self._core.update(t_s, _array(p_meas, (3,)), _array(cov, (3, 3)))
 
     def state_at(self, time_s: float) -> BallState:
         """The ball's state predicted to ``time_s`` (latency compensated). Invalid until the
         track is confirmed, and for a time it cannot answer: before the state's own time
         (the filter does not keep its past) or more than ``max_predict_s`` after it."""
-        nan = np.full(3, np.nan)
-        if self.x is None or not self.confirmed:
+        try:
+            known = self._core.state_at(float(time_s), self._out)
+        except (TypeError, ValueError, OverflowError):
+            known = False
+        if not known:
+            nan = np.full(3, np.nan)
             return BallState(time_s, nan, nan, nan, False)
-        dt = time_s - self.t_s
-        if not (-1e-9 <= dt <= self.config.max_predict_s):
-            return BallState(time_s, nan, nan, nan, False)
-        if dt > 0 and self._lib is not None:
-            k = -self.ball.drag_per_speed2
-            x_at, _ = self._addresses()
-            self._lib.cm_flight(x_at, dt, 2, k, self.ball.gravity, self._out_at)
-            out = self._out
-            return BallState(time_s, out[:3].copy(), out[3:6].copy(), out[6:].copy())
-        if dt > 0:
-            _, p, v = integrate_flight(
-                self.x[:3], self.x[3:], dt, dt_s=dt, substeps=2, ball=self.ball
-            )
-            p, v = p[-1], v[-1]
-        else:
-            p, v = self.x[:3], self.x[3:]
-        return BallState(time_s, p.copy(), v.copy(), acceleration(v, self.ball))
+        out = self._out
+        return BallState(time_s, out[:3].copy(), out[3:6].copy(), out[6:].copy())
+
+    # --- the track, read only ----------------------------------------------------------------
+
+    @property
+    def x(self) -> np.ndarray | None:
+        """The state (p, v) at the filter's time, shape (6,); None without a track."""
+        return self._core.state if self._core.tracking else None
 
     @property
     def covariance(self) -> np.ndarray | None:
         """The state covariance (p, v) at the filter's time, shape (6, 6)."""
-        return None if self.P is None else self.P.copy()
+        return self._core.covariance if self._core.tracking else None
+
+    P = covariance
+
+    @property
+    def t_s(self) -> float | None:
+        """The time the state refers to [s]; None without a track."""
+        return self._core.time if self._core.tracking else None
+
+    @property
+    def t_last_meas(self) -> float | None:
+        """The time of the last measurement taken [s]; None without a track."""
+        return self._core.last_measurement if self._core.tracking else None
+
+    @property
+    def confirmed(self) -> bool:
+        """Whether the track is confirmed (its velocity known well enough)."""
+        return self._core.confirmed
+
+    @property
+    def t_confirmed(self) -> float | None:
+        """When the track was confirmed [s]; None before."""
+        return self._core.time_confirmed if self._core.confirmed else None
+
+    @property
+    def accepted(self) -> int:
+        """Measurements fused into this track."""
+        return self._core.accepted
+
+    @property
+    def rejected(self) -> int:
+        """Measurements refused (gated, or their time) since the track began."""
+        return self._core.rejected
+
+    @property
+    def manoeuvres(self) -> int:
+        """Restarts on a new path (a deflection)."""
+        return self._core.manoeuvres
+
+
+def _array(value, shape: tuple[int, ...]) -> np.ndarray | None:
+    """``value`` as a C-contiguous float array of ``shape``, or None (the core treats a
+    missing value as none given)."""
+    if value is None:
+        return None
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        return None
+    if a.shape != shape:
+        return None
+    return a if a.flags.c_contiguous else np.ascontiguousarray(a)

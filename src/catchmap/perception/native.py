@@ -4,7 +4,7 @@
 :mod:`catchmap.native`) and returns it, or None where there is no compiler or
 ``CATCHMAP_NATIVE_VISION=0``: then the Python modules, which are the reference, run
 instead. Image formation and blob moments are bit for bit the reference's; triangulation
-and the filter agree with it to rounding.
+agrees with it to rounding. (The ball's filter is the core's: ``catchmap._core``.)
 """
 
 from __future__ import annotations
@@ -27,9 +27,6 @@ _SIGNATURES = {
     "cm_discs": (_I, [_P, _P, _P, _D, _I, _D, _P]),
     "cm_triangulate": (_D, [_P, _P, _I, _I, _P]),
     "cm_point_covariance": (_I, [_P, _I, _P, _D, _P]),
-    "cm_flight": (None, [_P, _D, _I, _D, _D, _P]),
-    "cm_predict": (None, [_P, _P, _D, _D, _D, _D]),
-    "cm_update": (_I, [_P, _P, _P, _P, _D]),
 }
 
 

@@ -1,11 +1,12 @@
 /* catchmap's vision hot path in C: the operations of image.py, detector.py,
- * triangulation.py and estimator.py that run on every frame, done without an array per
+ * and triangulation.py that run on every frame, done without an array per
  * operation. The Python modules are the reference; catchmap.perception.native compiles
  * this file (gcc, -ffp-contract=off) and falls back to them without a compiler.
  *
  * Image formation and blob moments are the reference's operations in the reference's
- * order, so they are bit for bit the same; triangulation and the filter solve their small
- * systems directly instead of through LAPACK, so they agree to rounding. */
+ * order, so they are bit for bit the same; triangulation solves its small systems
+ * directly instead of through LAPACK, so it agrees to rounding. (The ball's filter is the
+ * real-time core's: core/src/estimator.cpp.) */
 
 #include <math.h>
 
@@ -420,132 +421,4 @@ int cm_point_covariance(const double *cams, int n, const double *p, double sigma
     for (int i = 0; i < 3; i++)
         for (int j = 0; j < 3; j++) cov[3 * i + j] = scale * C[i][j];
     return 1;
-}
-
-/* --- the filter (estimator.BallEstimator) ------------------------------------------- */
-
-/* Gravity and quadratic drag (flight._Accel without spin or extra), same operations. */
-static void accel(double k, double g, const double v[3], double a[3])
-{
-    const double c = k * sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    a[0] = c * v[0], a[1] = c * v[1], a[2] = c * v[2] - g;
-}
-
-/* flight.rk4_step, operation for operation. */
-static void rk4(double k, double g, double h, double p[3], double v[3])
-{
-    const double hh = 0.5 * h, h6 = h / 6.0;
-    double a1[3], a2[3], a3[3], a4[3], v2[3], v3[3], v4[3];
-    accel(k, g, v, a1);
-    for (int i = 0; i < 3; i++) v2[i] = v[i] + hh * a1[i];
-    accel(k, g, v2, a2);
-    for (int i = 0; i < 3; i++) v3[i] = v[i] + hh * a2[i];
-    accel(k, g, v3, a3);
-    for (int i = 0; i < 3; i++) v4[i] = v[i] + h * a3[i];
-    accel(k, g, v4, a4);
-    for (int i = 0; i < 3; i++) {
-        p[i] = p[i] + h6 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
-        v[i] = v[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]);
-    }
-}
-
-/* The flight from state x = (p, v) over dt in `substeps` RK4 steps: out = (p, v, a).
- * k: minus the drag per speed squared [1/m]; g: gravity [m/s^2]. */
-void cm_flight(const double *x, double dt, int substeps, double k, double g, double *out)
-{
-    for (int i = 0; i < 6; i++) out[i] = x[i];
-    for (int s = 0; s < substeps; s++) rk4(k, g, dt / substeps, out, out + 3);
-    accel(k, g, out + 3, out + 6);
-}
-
-/* The filter's prediction over dt: the state by one RK4 step, the covariance through the
- * drag's linearization with white acceleration noise of variance q. drag: per speed^2. */
-void cm_predict(double *x, double *P, double dt, double drag, double g, double q)
-{
-    const double *v = x + 3;
-    double speed = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    if (!(speed > 1e-9)) speed = 1e-9;
-    double F[6][6] = {{0}}, FP[6][6], G[6];
-    for (int i = 0; i < 6; i++) F[i][i] = 1.0;
-    for (int i = 0; i < 3; i++) {
-        F[i][3 + i] = dt;
-        for (int j = 0; j < 3; j++) {
-            const double da = -drag * ((i == j ? speed : 0.0) + v[i] * v[j] / speed);
-            F[3 + i][3 + j] += dt * da;
-        }
-    }
-    for (int i = 0; i < 6; i++)
-        for (int j = 0; j < 6; j++) {
-            double s = 0.0;
-            for (int l = 0; l < 6; l++) s += F[i][l] * P[6 * l + j];
-            FP[i][j] = s;
-        }
-    for (int i = 0; i < 3; i++) G[i] = 0.5 * dt * dt, G[3 + i] = dt;
-    for (int i = 0; i < 6; i++)
-        for (int j = 0; j < 6; j++) {
-            double s = 0.0;
-            for (int l = 0; l < 6; l++) s += FP[i][l] * F[j][l];
-            /* G G^T is block-diagonal per axis: (i, j) couple only on the same axis. */
-            P[6 * i + j] = s + (i % 3 == j % 3 ? q * G[i] * G[j] : 0.0);
-        }
-    rk4(-drag, g, dt, x, x + 3);
-}
-
-/* Fuse a position measurement z of covariance R (3 x 3, row-major). With `gate` > 0 a measurement
- * whose squared Mahalanobis distance exceeds it is refused. Returns 0 fused, 1 refused by
- * the gate, 2 the result was not finite (x and P then hold it; the caller resets). */
-int cm_update(double *x, double *P, const double *z, const double *R, double gate)
-{
-    double S[3][3], y[3], Sy[3], SK[3][6];
-    for (int i = 0; i < 3; i++) {
-        y[i] = z[i] - x[i];
-        for (int j = 0; j < 3; j++) S[i][j] = P[6 * i + j] + R[3 * i + j];
-    }
-    /* Solve S [Sy, SK] = [y, P[:3, :]] by Cholesky (S is symmetric positive definite). */
-    double L[3][3] = {{0}};
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j <= i; j++) {
-            double s = S[i][j];
-            for (int l = 0; l < j; l++) s -= L[i][l] * L[j][l];
-            if (i == j) {
-                if (!(s > 0.0)) return 2;
-                L[i][i] = sqrt(s);
-            } else {
-                L[i][j] = s / L[j][j];
-            }
-        }
-    for (int col = 0; col < 7; col++) {
-        double w[3];
-        for (int i = 0; i < 3; i++) {
-            double s = col == 0 ? y[i] : P[6 * i + col - 1];
-            for (int l = 0; l < i; l++) s -= L[i][l] * w[l];
-            w[i] = s / L[i][i];
-        }
-        for (int i = 2; i >= 0; i--) {
-            double s = w[i];
-            for (int l = i + 1; l < 3; l++) s -= L[l][i] * (col == 0 ? Sy[l] : SK[l][col - 1]);
-            if (col == 0) Sy[i] = s / L[i][i];
-            else SK[i][col - 1] = s / L[i][i];
-        }
-    }
-    if (gate > 0.0 && y[0] * Sy[0] + y[1] * Sy[1] + y[2] * Sy[2] > gate) return 1;
-    /* K = SK^T (6 x 3); x += K y; P -= K P[:3, :]; then symmetrize. */
-    double top[3][6];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 6; j++) top[i][j] = P[6 * i + j];
-    for (int i = 0; i < 6; i++) {
-        x[i] += SK[0][i] * y[0] + SK[1][i] * y[1] + SK[2][i] * y[2];
-        for (int j = 0; j < 6; j++)
-            P[6 * i + j] -= SK[0][i] * top[0][j] + SK[1][i] * top[1][j] + SK[2][i] * top[2][j];
-    }
-    int finite = 1;
-    for (int i = 0; i < 6; i++) {
-        finite &= isfinite(x[i]);
-        for (int j = 0; j < i; j++) {
-            const double m = 0.5 * (P[6 * i + j] + P[6 * j + i]);
-            P[6 * i + j] = P[6 * j + i] = m;
-        }
-        for (int j = 0; j < 6; j++) finite &= isfinite(P[6 * i + j]);
-    }
-    return finite ? 0 : 2;
 }
