@@ -136,3 +136,49 @@ def test_a_study_refuses_in_one_line(argv, says, capsys):
 def test_a_camera_sweep_refuses_its_own_flag(capsys):
     assert main(["compare", "--n", "2", "--sweep", "fps=1000,250", "--fps", "500"]) == 1
     assert "drop --fps" in capsys.readouterr().err
+
+
+def test_a_study_is_planned_by_the_api_before_it_runs():
+    """`catchmap.evaluation.study.plan_study`: what each point sets, by flag name."""
+    from catchmap.errors import CatchmapError
+    from catchmap.evaluation.study import distance_throws, plan_study
+
+    def plan(families, sweep, **settings):
+        points = plan_study(families, sweep, {"vision": "stereo", **settings})
+        return None if points is None else [(p.axis, p.value, p.changes) for p in points]
+
+    assert plan(None, None) is None
+    assert plan("paper,lob", None) == [
+        ("family", "paper", {"scenario": "paper"}),
+        ("family", "lob", {"scenario": "lob"}),
+    ]
+    assert plan(None, "fps=250,1000") == [
+        ("fps", 250.0, {"fps": 250.0}),
+        ("fps", 1000.0, {"fps": 1000.0}),
+    ]
+    assert plan(None, "delay=0,0.01")[1] == ("delay", 0.01, {"actuation_delay": 0.01})
+    assert plan(None, "distance=2,1", scenario="late")[1] == ("distance", 1.0, {"scenario": "late"})
+    for families, sweep, settings, says in (
+        ("paper", None, {"throws": "x.csv"}, "drop --throws"),
+        ("paper", None, {"scenario": "lob"}, "drop --scenario"),
+        (
+            None,
+            "delay=0,0.01",
+            {"exact_joints": True, "actuation_delay": 0.0},
+            "drop --exact-joints",
+        ),
+        (None, "filter=10,100", {"velocity_filter": 50.0}, "drop --velocity-filter"),
+        (
+            None,
+            "fps=250,1000",
+            {"vision": "ideal", "fps": 500.0},
+            "means nothing with --vision ideal",
+        ),
+        (None, "fps=250", {}, "at least two different values"),
+    ):
+        with pytest.raises(CatchmapError, match=says):
+            plan(families, sweep, **settings)
+    # A distance sweep's throws: the same flights, first seen later at the nearer distance.
+    near, far = distance_throws(1.2, 2, seed=3), distance_throws(2.0, 2, seed=3)
+    assert [t.name for t in near] == [t.name for t in far]
+    assert all(a.t_s[0] > b.t_s[0] for a, b in zip(near, far, strict=True))

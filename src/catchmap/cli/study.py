@@ -12,71 +12,33 @@ from catchmap.cli.common import (
     _results_name,
     _source,
 )
-from catchmap.errors import CatchmapError, Interrupted
+from catchmap.errors import Interrupted
 from catchmap.files import make_folder, write_atomic, write_json
 
 
 def _study_points(args: argparse.Namespace) -> list[argparse.Namespace]:
     """The compare's points: ``args`` itself, or one copy per family of --families or per
-    value of --sweep (``point_value`` set), each checked before anything runs."""
-    from catchmap.ball.scenarios import SCENARIOS
-    from catchmap.evaluation.study import CAMERA_SWEEPS, JOINT_SWEEPS, parse_sweep
+    value of --sweep (``point`` set), each checked before anything runs."""
+    from catchmap.evaluation.study import plan_study
 
-    if args.families is None and args.sweep is None:
+    points = plan_study(args.families, args.sweep, vars(args))
+    if points is None:
         return [args]
-    if args.throws is not None:
-        raise CatchmapError("--families and --sweep generate their throws; drop --throws")
-    if args.families is not None:
-        if args.scenario is not None:
-            raise CatchmapError("--families names the families; drop --scenario")
-        given = [f.strip() for f in args.families.split(",") if f.strip()]
-        families = list(SCENARIOS) if given == ["all"] else given
-        unknown = [f for f in families if f not in SCENARIOS]
-        if unknown or not families or len(set(families)) != len(families):
-            raise CatchmapError(
-                f"--families must name different families of {', '.join(SCENARIOS)} "
-                f"(or all), got {args.families!r}"
-            )
-        return [_point(args, "family", f, scenario=f) for f in families]
-    axis, values = parse_sweep(args.sweep)
-    if axis in JOINT_SWEEPS:
-        flag = JOINT_SWEEPS[axis]
-        if getattr(args, flag) is not None or args.exact_joints:
-            given = "--exact-joints" if args.exact_joints else f"--{flag.replace('_', '-')}"
-            raise CatchmapError(f"--sweep {axis} sets the joints at each point; drop {given}")
-        return [_point(args, axis, v, **{flag: v}) for v in values]
-    if axis in CAMERA_SWEEPS:
-        flag = CAMERA_SWEEPS[axis]
-        if args.vision == "ideal":
-            raise CatchmapError(
-                f"--sweep {axis} sets the cameras; it means nothing with --vision {args.vision}"
-            )
-        if getattr(args, flag) is not None:
-            given = f"--{flag.replace('_', '-')}"
-            raise CatchmapError(f"--sweep {axis} sets {given} at each point; drop {given}")
-        return [_point(args, axis, v, **{flag: v}) for v in values]
-    if args.scenario not in (None, "late"):
-        raise CatchmapError("--sweep distance sweeps the late family; drop --scenario")
-    return [_point(args, axis, v, scenario="late") for v in values]
-
-
-def _point(args: argparse.Namespace, axis: str, value, **changes) -> argparse.Namespace:
-    return argparse.Namespace(**{**vars(args), **changes, "point": (axis, value)})
+    return [
+        argparse.Namespace(**{**vars(args), **p.changes, "point": (p.axis, p.value)})
+        for p in points
+    ]
 
 
 def _point_throws(point: argparse.Namespace) -> list:
     """A point's throws: its family's, or the late family first seen at the swept
-    distance (exactly that far from the shoulder)."""
-    from dataclasses import replace
-
-    from catchmap.ball.scenarios import SCENARIOS, generate_throws
+    distance."""
+    from catchmap.evaluation.study import distance_throws
 
     axis, value = point.point
     if axis != "distance":
         return _eval_throws(point)
-    n = 100 if point.n is None else point.n
-    late = replace(SCENARIOS["late"], visible_within_m=(value, value))
-    return generate_throws(n, seed=point.seed, scenario=late)
+    return distance_throws(value, 100 if point.n is None else point.n, point.seed)
 
 
 def _compare_study(args, names, points, vision_configs, workers) -> None:

@@ -77,6 +77,82 @@ def point_label(axis: str, value) -> str:
     return f"{axis}-{value:g}"
 
 
+@dataclass(frozen=True, eq=False)
+class Point:
+    """One point of a study, planned before anything runs.
+
+    Attributes:
+        axis: ``"family"`` or a key of :data:`SWEEPS`.
+        value: the family, or the swept value.
+        changes: the campaign's settings this point sets, by the name of ``catchmap
+            compare``'s flag (``scenario``, ``fps``, ``actuation_delay``, ...).
+    """
+
+    axis: str
+    value: str | float
+    changes: dict
+
+
+def plan_study(families: str | None, sweep: str | None, settings: dict) -> list[Point] | None:
+    """The points of ``--families F1,F2|all`` or ``--sweep AXIS=V1,V2``; None for neither.
+
+    Args:
+        families, sweep: the flags' texts (at most one given).
+        settings: the campaign's other settings by flag name (``throws``, ``scenario``,
+            ``vision``, ``exact_joints`` and each swept flag; a flag not given is None).
+
+    Raises:
+        CatchmapError: a flag that is malformed, or that a point would set (one line).
+    """
+    from catchmap.ball.scenarios import SCENARIOS
+
+    if families is None and sweep is None:
+        return None
+    if settings.get("throws") is not None:
+        raise CatchmapError("--families and --sweep generate their throws; drop --throws")
+    if families is not None:
+        if settings.get("scenario") is not None:
+            raise CatchmapError("--families names the families; drop --scenario")
+        given = [f.strip() for f in families.split(",") if f.strip()]
+        names = list(SCENARIOS) if given == ["all"] else given
+        unknown = [f for f in names if f not in SCENARIOS]
+        if unknown or not names or len(set(names)) != len(names):
+            raise CatchmapError(
+                f"--families must name different families of {', '.join(SCENARIOS)} "
+                f"(or all), got {families!r}"
+            )
+        return [Point("family", f, {"scenario": f}) for f in names]
+    axis, values = parse_sweep(sweep)
+    if axis == "distance":
+        if settings.get("scenario") not in (None, "late"):
+            raise CatchmapError("--sweep distance sweeps the late family; drop --scenario")
+        return [Point(axis, v, {"scenario": "late"}) for v in values]
+    flag = {**CAMERA_SWEEPS, **JOINT_SWEEPS}[axis]
+    given = f"--{flag.replace('_', '-')}"
+    if axis in JOINT_SWEEPS and settings.get("exact_joints"):
+        raise CatchmapError(f"--sweep {axis} sets the joints at each point; drop --exact-joints")
+    if axis in JOINT_SWEEPS and settings.get(flag) is not None:
+        raise CatchmapError(f"--sweep {axis} sets the joints at each point; drop {given}")
+    if axis in CAMERA_SWEEPS and settings.get("vision") == "ideal":
+        raise CatchmapError(
+            f"--sweep {axis} sets the cameras; it means nothing with --vision ideal"
+        )
+    if axis in CAMERA_SWEEPS and settings.get(flag) is not None:
+        raise CatchmapError(f"--sweep {axis} sets {given} at each point; drop {given}")
+    return [Point(axis, v, {flag: v}) for v in values]
+
+
+def distance_throws(distance_m: float, n: int, seed: int) -> list:
+    """The ``late`` family's throws first seen exactly ``distance_m`` from the shoulder
+    (a ``distance`` sweep's point: the same flights at every point, seen later)."""
+    from dataclasses import replace
+
+    from catchmap.ball.scenarios import SCENARIOS, generate_throws
+
+    late = replace(SCENARIOS["late"], visible_within_m=(distance_m, distance_m))
+    return generate_throws(n, seed=seed, scenario=late)
+
+
 @dataclass(frozen=True)
 class Study:
     """Comparisons at several points of one axis.
