@@ -38,7 +38,7 @@ endif()
 
 # The core: one library, no Python. Its floating-point operations stay in their written
 # order (no fused multiply-add), so results are the same bit for bit on every machine.
-add_library(catchmap_core STATIC core/src/flight.cpp core/src/estimator.cpp)
+add_library(catchmap_core STATIC core/src/flight.cpp core/src/estimator.cpp core/src/scene.cpp)
 target_include_directories(catchmap_core PUBLIC core/include)
 target_link_libraries(catchmap_core PUBLIC Eigen3::Eigen)
 target_compile_options(catchmap_core PRIVATE -ffp-contract=off -Wall -Wextra)

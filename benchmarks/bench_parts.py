@@ -7,11 +7,11 @@ each part's mean time per step as a multiple of a raw ``mj_step`` of the same sc
 measured in the same run (the machine is shared: read the ratios, not the microseconds).
 The timers add about a microsecond per part.
 
-The simulation's step is compiled where it can be (:mod:`catchmap.sim.native`: its work
-before and after ``mj_step`` in C); ``--python-sim`` runs the Python step instead. Either
-way ``mj_step`` is timed apart, and the simulation column is the rest of the step.
+The simulation's step is its work around ``mj_step`` (the core's ``SceneStep``) and the
+ball's contacts after it; ``mj_step`` is timed apart, and the simulation column is the
+rest of the step.
 
-Run: python benchmarks/bench_parts.py [--n N] [--vision ideal|stereo] [--python-sim]
+Run: python benchmarks/bench_parts.py [--n N] [--vision ideal|stereo]
 """
 
 import argparse
@@ -88,13 +88,9 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--n", type=int, default=6, help="throws")
     parser.add_argument("--vision", default="ideal", choices=("ideal", "stereo"))
-    parser.add_argument("--python-sim", action="store_true", help="the Python simulation step")
     args = parser.parse_args()
     throws = generate_throws(args.n, seed=0)
     rig = build_rig(vision=args.vision)
-    if args.python_sim:
-        rig.sim._native = None
-    step = "compiled" if rig.sim._native is not None else "Python"
     timed_throw(rig, throws[0], defaultdict(lambda: defaultdict(float)), defaultdict(int))
     spent, steps = defaultdict(lambda: defaultdict(float)), defaultdict(int)
     raw = []
@@ -103,7 +99,7 @@ def main() -> None:
         timed_throw(rig, throw, spent, steps)
     reference = float(np.median(raw))
     total = sum(steps.values())
-    print(f"{args.vision} vision, {args.n} throws, {total} steps; simulation step: {step}")
+    print(f"{args.vision} vision, {args.n} throws, {total} steps")
     print("each part's time per step, raw mj_step = 1")
     print(f"{'phase':>8} {'steps':>6}  " + "  ".join(f"{p:>12}" for p in PARTS))
     for phase in sorted(steps, key=lambda p: -steps[p]):

@@ -6,6 +6,7 @@ import pytest
 
 from catchmap.arm.profiles import PROFILES
 from catchmap.arm.robot import HAND_OPEN, Robot
+from catchmap.ball.scenarios import generate_throws
 from catchmap.sim.scene import VISION_CAMERAS, SceneIndex, build_model, build_spec
 from catchmap.sim.simulation import Simulation
 
@@ -117,8 +118,7 @@ def test_a_copied_simulation_reads_its_own_state():
     import pickle
 
     sim = Simulation()
-    sim._native = None  # the compiled step holds C pointers and is not copied
-    sim.reset()
+    sim.reset(throw=generate_throws(1, seed=3, scenario="gust")[0])
     for other in (copy.deepcopy(sim), pickle.loads(pickle.dumps(sim))):
         for _ in range(50):
             other.step(np.array([20.0, -30.0, 5.0, 10.0]))
@@ -126,6 +126,16 @@ def test_a_copied_simulation_reads_its_own_state():
         assert np.array_equal(q, other.data.qpos[other.index.arm_qpos])
         assert np.array_equal(qd, other.data.qvel[other.index.arm_dof])
         assert not np.array_equal(q, sim.arm_state()[0])
+        # Its step writes into its own data, with the same throw's forces.
+        assert np.shares_memory(other._arrays[2], other.data.xfrc_applied)
+        assert not np.shares_memory(other._arrays[2], sim.data.xfrc_applied)
+    sim.step(np.zeros(4))
+    twin = copy.deepcopy(sim)
+    for s in (sim, twin):
+        for _ in range(300):  # into the gust
+            s.step(np.zeros(4))
+    assert np.array_equal(twin.data.xfrc_applied, sim.data.xfrc_applied)
+    assert np.array_equal(twin.data.qpos, sim.data.qpos)
 
 
 def test_a_copied_monitor_reads_its_own_simulation():
@@ -134,7 +144,6 @@ def test_a_copied_monitor_reads_its_own_simulation():
     from catchmap.evaluation.monitor import Monitor
 
     sim = Simulation()
-    sim._native = None
     sim.reset()
     monitor = Monitor(sim, Robot(), estimate_errors=False)
     other = copy.deepcopy(monitor)

@@ -126,7 +126,6 @@ def test_the_float_forms_of_the_cycle_are_the_array_forms():
     from catchmap.control.guard import _bounded
     from catchmap.control.limits import LimitShield, braking_deceleration
     from catchmap.control.servo import Reference
-    from catchmap.sim.simulation import _clip
 
     rig = build_rig()
     robot = rig.robot
@@ -137,11 +136,6 @@ def test_the_float_forms_of_the_cycle_are_the_array_forms():
         x = rng.normal(0, 3, 4)
         if trial % 5 == 0:
             x[rng.integers(4)] = odd[trial % len(odd)]
-        lo, hi = -abs(rng.normal(0, 2, 4)), abs(rng.normal(0, 2, 4))
-        if trial % 7 == 0:
-            lo[0] = np.nan
-        clipped = [_clip(a, b, c) for a, b, c in zip(x, lo, hi, strict=True)]
-        np.testing.assert_array_equal(clipped, np.minimum(np.maximum(x, lo), hi))
         bounded = _bounded(x, 4, 2.5)
         expected = np.abs(x).max() <= 2.5
         assert (bounded is not None) == bool(expected) and (bounded is None or bounded is x)

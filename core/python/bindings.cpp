@@ -2,14 +2,17 @@
 // checks its arrays' shapes and calls the core, which allocates nothing.
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
+#include <nanobind/stl/vector.h>
 
 #include <algorithm>
 #include <cstdint>
 #include <initializer_list>
 #include <string>
+#include <vector>
 
 #include "catchmap/estimator.hpp"
 #include "catchmap/flight.hpp"
+#include "catchmap/scene.hpp"
 
 namespace nb = nanobind;
 
@@ -22,6 +25,8 @@ using Vec = nb::ndarray<const double, nb::shape<3>, nb::c_contig, nb::device::cp
 using Cov = nb::ndarray<const double, nb::shape<3, 3>, nb::c_contig, nb::device::cpu>;
 using Out9 = nb::ndarray<double, nb::shape<9>, nb::c_contig, nb::device::cpu>;
 using Array = nb::ndarray<nb::numpy, double>;
+using Doubles = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using State = nb::ndarray<double, nb::c_contig, nb::device::cpu>;
 
 void fly(Params x, int n, double dt, int turn, Flags on, Rows out) {
   const auto samples = static_cast<std::size_t>(n) + 1;
@@ -98,6 +103,58 @@ void bind_estimator(nb::module_& m) {
           nb::rv_policy::automatic);
 }
 
+// A Python value as an optional array of n doubles: nullptr for None.
+const double* optional(nb::handle value, std::size_t n, const char* name) {
+  if (value.is_none()) return nullptr;
+  Doubles a;
+  if (!nb::try_cast(value, a, false) || a.shape(0) != n)
+    throw nb::type_error((std::string(name) + ": a contiguous float64 array of " +
+                          std::to_string(n) + " or None")
+                             .c_str());
+  return a.data();
+}
+
+void bind_scene(nb::module_& m) {
+  using catchmap::SceneStep;
+  nb::class_<SceneStep>(m, "SceneStep",
+                        "The scene's work around mj_step (catchmap/scene.hpp), on mjData's arrays.")
+      .def(
+          "__init__",
+          [](SceneStep* self, std::vector<int> arm_act, std::vector<int> arm_dof,
+             std::vector<int> finger_act, int ball_body, int ball_dof, std::vector<double> gain,
+             std::vector<double> qd_max, std::vector<double> tau_max) {
+            catchmap::SceneLayout layout{arm_act, arm_dof, finger_act, ball_body, ball_dof};
+            new (self) SceneStep(layout, gain, qd_max, tau_max);
+          },
+          nb::arg("arm_act"), nb::arg("arm_dof"), nb::arg("finger_act"), nb::arg("ball_body"),
+          nb::arg("ball_dof"), nb::arg("gain"), nb::arg("qd_max"), nb::arg("tau_max"))
+      .def(
+          "set_ball",
+          [](SceneStep& s, double drag, double magnus, bool lift, Vec gust, double from,
+             double until) { s.set_ball(drag, magnus, lift, gust.data(), from, until); },
+          nb::arg("drag_force"), nb::arg("magnus_force"), nb::arg("lift"),
+          nb::arg("gust").noconvert(), nb::arg("from_s"), nb::arg("until_s"))
+      .def(
+          "before",
+          [](const SceneStep& s, double t, State qvel, State ctrl, State xfrc, nb::handle tau,
+             nb::handle fingers, nb::handle force, nb::handle extra) {
+            // The state's arrays are mjData's own, written in place: their sizes checked.
+            if (qvel.size() < s.qvel_size() || ctrl.size() < s.ctrl_size() ||
+                xfrc.size() < 6 * s.bodies())
+              throw nb::value_error("before: qvel, ctrl or xfrc too small for the scene");
+            const std::size_t n = s.arm_joints(), m = s.fingers();
+            const double* tau_p = optional(tau, n, "tau");
+            if (tau_p == nullptr) throw nb::type_error("tau: an array, not None");
+            s.before(t, qvel.data(), ctrl.data(), xfrc.data(), tau_p,
+                     optional(fingers, m, "fingers"), optional(force, 3, "force"),
+                     optional(extra, 3, "extra"));
+          },
+          nb::arg("t"), nb::arg("qvel").noconvert(), nb::arg("ctrl").noconvert(),
+          nb::arg("xfrc").noconvert(), nb::arg("tau"), nb::arg("fingers").none(),
+          nb::arg("force").none(), nb::arg("extra").none(),
+          "Controls and the ball's force into ctrl and xfrc (mjData's), before mj_step.");
+}
+
 }  // namespace
 
 NB_MODULE(_core, m) {
@@ -109,4 +166,5 @@ NB_MODULE(_core, m) {
         nb::call_guard<nb::gil_scoped_release>(),
         "One ball flight into `out`, (n + 1, 9) rows of p, v, a (catchmap/flight.hpp).");
   bind_estimator(m);
+  bind_scene(m);
 }

@@ -8,7 +8,7 @@ from contextlib import contextmanager
 import mujoco
 import numpy as np
 
-from catchmap import linalg
+from catchmap import _core
 from catchmap.arm.profiles import get_profile
 from catchmap.arm.robot import HAND_OPEN, Q_READY
 from catchmap.ball.params import DEFAULT_BALL, BallParams
@@ -81,7 +81,8 @@ class Simulation:
         self.first_contact_s = None
         self.replay_error_m = None
         self.shake_accel = None
-        self._native = _native_step(self)
+        self._step, self._arrays = self._scene_step(), self._state_arrays()
+        self._set_forces(None)
 
     def reset(self, q_arm: np.ndarray = Q_READY, throw: Throw | None = None) -> None:
         """Arm at rest at q_arm [rad], hand open, ball where the throw starts (a generated
@@ -95,9 +96,7 @@ class Simulation:
         self.first_contact_s, self.replay_error_m = None, None
         self.shake_accel = None
         self.step_contacts = []
-        if self._native is not None:
-            gust = throw.gust if throw is not None else None
-            self._native.throw(self.ball, self._drag_force, self._magnus_force, gust)
+        self._set_forces(throw.gust if throw is not None else None)
         if throw is not None:
             if throw.generated:
                 p0, v0, t0 = throw.p_world[0], throw.v_release, float(throw.t_s[0])
@@ -112,6 +111,17 @@ class Simulation:
             self.data.qvel[dof + 3 : dof + 6] = self.ball.spin
             self.data.time = t0
         mujoco.mj_forward(self.model, self.data)
+
+    def _set_forces(self, gust) -> None:
+        """The free ball's forces for the step: −m k, m k_M, and the gust's m a while it
+        blows (``Gust.active``'s window)."""
+        ball = self.ball
+        force = np.zeros(3) if gust is None else ball.mass * np.asarray(gust.accel, dtype=float)
+        start, end = (np.inf, -np.inf) if gust is None else (gust.t_s, gust.t_s + gust.duration_s)
+        lift = ball.lift_coefficient > 0
+        self._step.set_ball(
+            self._drag_force, self._magnus_force, lift, force, start - 1e-9, end - 1e-9
+        )
 
     def _set_ball(self, ball: BallParams) -> None:
         """The model's ball as this throw's: radius, mass and inertia."""
@@ -134,39 +144,17 @@ class Simulation:
         """Advance one time step with arm torques [N m] (clipped by the actuators' ranges and
         cut where a joint is at its speed limit) and finger targets [rad].
 
-        Compiled where it can be (:mod:`catchmap.sim.native`: the same operations, bit for
-        bit) unless a recorded flight is replayed or the ball is shaken; this method's
-        Python is the reference."""
-        if self._native is not None and self._replay is None and self.shake_accel is None:
-            t = float(self.data.time)
-            self._turn_if_due(t)
-            contacts = self._native.step(tau_arm, q_fingers)
-            self.step_contacts = self.ball_contacts() if contacts is None else contacts
-            if self.in_flight and self.step_contacts:
-                self.first_contact_s = t
-            return
-        self._python_step(tau_arm, q_fingers)
-
-    def _python_step(self, tau_arm: np.ndarray, q_fingers: np.ndarray | None) -> None:
-        qd = self.data.qvel[self._arm_dof].tolist()
-        tau = np.asarray(tau_arm, dtype=float).reshape(len(qd)).tolist()
-        ctrl = []
-        # np.clip(τ, lower, upper), the envelope np.clip(gain (±q̇_max − q̇), ±τ_max), on
-        # floats: the same operations, NaN passed on as NumPy does.
-        for x, v, k, w, t_max in zip(tau, qd, *self._envelope, strict=True):
-            upper = _clip(k * (w - v), -t_max, t_max)
-            lower = _clip(k * (-w - v), -t_max, t_max)
-            ctrl.append(_clip(x, lower, upper))
-        self.data.ctrl[self._arm_act] = ctrl
-        if q_fingers is not None:
-            self.data.ctrl[self.index.finger_act] = q_fingers
+        The controls and the ball's force are the core's (``catchmap._core.SceneStep``,
+        ``core/src/scene.cpp``): the free ball's drag, Magnus and gust forces, or a replayed
+        flight's force (put on its samples here first), plus the judge's shake."""
         t = float(self.data.time)
         force = self._replayed_force(t) if self._replay is not None and self.in_flight else None
         if force is None:
-            force = self._flight_force(t)
-        if self.shake_accel is not None:
-            force = force + self.ball.mass * self.shake_accel
-        self.data.xfrc_applied[self.index.ball_body, :3] = force
+            self._turn_if_due(t)
+        extra = None if self.shake_accel is None else self.ball.mass * self.shake_accel
+        qvel, ctrl, xfrc = self._arrays
+        self._step.before(t, qvel, ctrl, xfrc, _floats(tau_arm, len(self._envelope[0])),
+                          _floats(q_fingers, 6), force, _floats(extra, 3))  # fmt: skip
         mujoco.mj_step(self.model, self.data)
         self.step_contacts = self.ball_contacts()
         if self.in_flight and self.step_contacts:
@@ -185,23 +173,6 @@ class Simulation:
         self.data.qvel[dof : dof + 3] = self._replay.v[k]
         gravity = np.array([0.0, 0.0, -self.ball.gravity])
         return self.ball.mass * (self._replay.a[k] - gravity)
-
-    def _flight_force(self, t: float) -> np.ndarray:
-        """Drag and Magnus force on the free ball [N], its gust while in flight; a generated
-        throw's deflection turns its velocity at its time."""
-        throw, dof = self._throw, self.index.ball_dof
-        self._turn_if_due(t)
-        v = self.ball_velocity()
-        ball = self.ball
-        # |v| as np.linalg.norm computes it (catchmap.linalg); −m k and m k_M as _set_ball
-        # formed them (the same products, in the same order).
-        force = self._drag_force * linalg.norm(v) * v
-        if ball.lift_coefficient > 0:
-            w = self.data.qvel[dof + 3 : dof + 6]
-            force += self._magnus_force * _cross(w, v)
-        if throw is not None and throw.gust is not None and throw.gust.active(t):
-            force += ball.mass * np.asarray(throw.gust.accel)
-        return force
 
     def _turn_if_due(self, t: float) -> None:
         """A generated throw's deflection turns the flying ball's velocity at its time."""
@@ -226,13 +197,26 @@ class Simulation:
             return self.data.qpos[self._arm_qpos], self.data.qvel[self._arm_dof]
         return None
 
+    def _scene_step(self):
+        """The step's own work around ``mj_step``: the core's, for this scene's layout."""
+        at = self.index
+        indices = (at.arm_act.tolist(), at.arm_dof.tolist(), at.finger_act.tolist())
+        return _core.SceneStep(*indices, int(at.ball_body), int(at.ball_dof), *self._envelope)
+
+    def _state_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """mjData's qvel, ctrl and xfrc_applied as views (the core's step writes into them)."""
+        return self.data.qvel, self.data.ctrl, self.data.xfrc_applied
+
     def __getstate__(self) -> dict:
-        # Views would be copied as arrays of their own: taken again from the copy's data.
-        return {**self.__dict__, "_arm_views": None}
+        # Views would be copied as arrays of their own: taken again from the copy's data;
+        # the core's step is made again from the same settings.
+        return {**self.__dict__, "_arm_views": None, "_arrays": None, "_step": None}
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._arm_views = self._views()
+        self._step, self._arrays = self._scene_step(), self._state_arrays()
+        self._set_forces(self._throw.gust if self._throw is not None else None)
 
     def ball_position(self) -> np.ndarray:
         """Ball centre in the world frame [m], shape (3,)."""
@@ -298,19 +282,6 @@ class Simulation:
         }
 
 
-def _native_step(sim: Simulation):
-    """The compiled step for ``sim``, or None where it cannot be built."""
-    from catchmap.sim import native
-
-    lib = native.library()
-    ddot = native.numpy_ddot() if lib is not None else None
-    if ddot is None:
-        return None
-    step = native.NativeStep(sim, lib, ddot)
-    step.throw(sim.ball, sim._drag_force, sim._magnus_force, None)
-    return step
-
-
 def _span(index: np.ndarray):
     """A slice for consecutive indices (a view, not a gather), else the indices."""
     start = int(index[0])
@@ -323,17 +294,14 @@ def _force_factors(ball: BallParams) -> tuple[float, float]:
     return -ball.mass * ball.drag_per_speed2, ball.mass * ball.magnus_per_spin
 
 
-def _clip(x: float, low: float, high: float) -> float:
-    """``np.minimum(np.maximum(x, low), high)`` on floats (NaN passed on as there)."""
-    x = x if (x >= low or x != x) else low
-    return x if (x <= high or x != x) else high
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b of two 3-vectors, term for term as np.cross forms it (a1 b2 − a2 b1, ...)."""
-    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
-    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+def _floats(value, n: int) -> np.ndarray | None:
+    """``value`` as a contiguous float64 array of ``n`` (None stays None)."""
+    if value is None:
+        return None
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.flags.c_contiguous:
+        if value.shape == (n,):
+            return value
+    return np.ascontiguousarray(np.asarray(value, dtype=float).reshape(n))
 
 
 @contextmanager
