@@ -1,6 +1,7 @@
 """The docs site builds with every link and reference resolved (`mkdocs build --strict`)."""
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -56,3 +57,27 @@ def test_the_table_command_prints_a_campaigns_results_and_refuses_a_bad_file(tmp
     err = capsys.readouterr().err.strip()
     assert err.startswith("catchmap table: error: ") and "\n" not in err
     assert not (tmp_path / "t.md").exists()
+
+
+def test_the_table_command_puts_several_campaigns_in_one_table_and_tallies_safety(capsys):
+    """Several results files: one row per campaign and controller (as the docs' family by
+    vision tables); --safety: the safety campaign's tally with its row for all."""
+    from catchmap.cli import main
+
+    files = [ROOT / "docs" / "results" / f"paper-heldout-{v}.json" for v in ("ideal", "stereo")]
+    assert main(["table", *map(str, files)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    rows = [line for line in out if line.startswith("| paper")]
+    ideal = [r for r in rows if r.startswith("| paper, ideal |")]
+    stereo = [r for r in rows if r.startswith("| paper, stereo, 1000 fps |")]
+    assert min(len(ideal), len(stereo)) >= 2 and len(rows) == len(ideal) + len(stereo)
+    assert all(" | – | " in r for r in ideal)  # no estimate with ideal vision
+    assert all(re.search(r"\| \d+\.\d / \d+\.\d \|", r) for r in stereo)
+    assert main(["table", "--safety", *map(str, files)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    tally = [line.split(" | ") for line in out if line.startswith("| ")][1:]
+    campaigns = [r for r in tally if r[0] != "| all"]
+    for controller in {r[1] for r in campaigns}:  # a row for all of each controller's throws
+        total = [r for r in tally if r[0] == "| all" and r[1] == controller]
+        n = sum(int(r[2]) for r in campaigns if r[1] == controller)
+        assert len(total) == 1 and int(total[0][2]) == n

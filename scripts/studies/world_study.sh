@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The honest-world figures of the docs (docs/catching.md): every family with ideal and stereo vision
 # (n = 200 each, seed 2), and success against the camera rate on `paper` and `deflect`
-# (n = 100 each). JSON files go to ${OUT:-study}/; scripts/tables/world_table.py makes the tables.
+# (n = 100 each). JSON files go to ${OUT:-study}/; `catchmap table` makes the tables (the last lines).
 set -euo pipefail
 OUT=${OUT:-study}
 N=${N:-200}
@@ -19,3 +19,5 @@ for family in paper deflect; do
       --workers 2 --json "$OUT/fps-$family-$fps.json" > "$OUT/fps-$family-$fps.txt" 2>/dev/null
   done
 done
+catchmap table "$OUT"/{paper,wide,spin,gust,deflect,late,lob}-{ideal,stereo}.json --out "$OUT/families.md"
+catchmap table "$OUT"/fps-{paper,deflect}-{1000,500,200,100,60,30}.json --out "$OUT/fps.md"

@@ -37,7 +37,7 @@ RECORD_NUMBERS = {
     "t_catch_s": (0.0, BIG),
     "time_left_s": (-BIG, BIG),
 }
-SUMMARY_STATS = ("pos_error_m", "rel_speed_mps", "contact_speed_mps")
+SUMMARY_STATS = ("pos_error_m", "rel_speed_mps", "contact_speed_mps", "estimate_pos_error_m")
 
 # The cameras' settings a results file may hold: VisionConfig's fields, each bounded so
 # that a replay's images stay small and its frames come at a sane rate.

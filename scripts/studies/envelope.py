@@ -6,7 +6,7 @@ this arm and hand might catch it) and why the others are ruled out; the share wh
 velocity-matched catch on the direct mapping's surface is open, and what closes the others.
 Prints a Markdown table.
 
-Run: python scripts/tables/envelope_table.py [--n N] [--seed S] [--families F1,F2,...]
+Run: python scripts/studies/envelope.py [--n N] [--seed S] [--families F1,F2,...]
 """
 
 import argparse

@@ -2,7 +2,7 @@
 (rows), every throw at the distance from the shoulder where the ball was first seen and the
 time it then had left to the catching surface, coloured by catchable × caught (issue 14).
 
-    python scripts/tables/atlas_png.py rivals/card.json --controllers direct,predictive \
+    python scripts/figures/atlas_png.py rivals/card.json --controllers direct,predictive \
         --out docs/atlas.png
 
 The card is the ``--json`` of ``catchmap compare --families ...``

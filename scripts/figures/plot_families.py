@@ -1,6 +1,6 @@
 """A picture of a few flights of every family: docs/families.png.
 
-Run: python scripts/tables/plot_families.py [--out docs/families.png]
+Run: python scripts/figures/plot_families.py [--out docs/families.png]
 """
 
 import argparse
