@@ -574,3 +574,37 @@ def test_a_path_that_is_not_printable_is_quoted_in_every_message(tmp_path):
         read_qualisys_tsv(bad)
     assert str(info.value).startswith(repr(str(bad)) + ": FREQUENCY")
     assert "\n" not in str(info.value)
+
+
+def test_a_start_is_passed_over_only_where_its_run_could_not_be_a_flight(monkeypatch):
+    """`_hopeless` skips starts whose shortest long-enough run misfits by far or is cut by
+    a gap: on tracks that are never a flight (a still marker, a slow drift) and on flights
+    with gaps and lengths at the borders, the flights are those of the unpruned cutting
+    and of one fit at a time."""
+    from types import SimpleNamespace
+
+    from catchmap.ball import mocap
+
+    rng = np.random.default_rng(11)
+    t = np.arange(900) / 300.0 + rng.uniform(0, 2e-4, 900)  # jittered stamps
+    still = np.array([0.5, 0.2, 0.03]) + rng.normal(0, 3e-4, (900, 3))
+    drift = np.array([0.5, 0.2, 1.0]) + np.outer(t, [0.9, 0.0, 0.3])
+    tracks = [still, drift]
+    for length, gap_at in ((0.2, None), (0.205, None), (0.3, 40), (0.3, 62), (0.5, 100)):
+        track = still.copy()
+        k = np.flatnonzero((t >= 1.0) & (t < 1.0 + length + 1e-9))
+        s = t[k] - t[k[0]]
+        track[k] = np.column_stack([2.0 - 4.0 * s, 0.1 + 0.5 * s, 1.0 + 3.0 * s - 4.905 * s**2])
+        track[k] += rng.normal(0, 2e-3, (len(k), 3))
+        if gap_at is not None:
+            track[k[0] + gap_at : k[0] + gap_at + 16] = np.nan  # a gap of 16 frames
+        tracks.append(track)
+    rec = SimpleNamespace(t_s=t, name="r")
+    pruned = [[(len(f.t_s), f.p_world[0].tolist()) for f in cut_flights(rec, x)] for x in tracks]
+    monkeypatch.setattr(mocap, "_hopeless", lambda t, p, *rest: np.zeros(len(t), dtype=bool))
+    unpruned = [[(len(f.t_s), f.p_world[0].tolist()) for f in cut_flights(rec, x)] for x in tracks]
+    assert pruned == unpruned
+    assert sum(map(len, pruned)) >= 3 and pruned[0] == pruned[1] == []
+    for track, flights in zip(tracks, pruned, strict=True):
+        one = [(b - a + 1, track[a].tolist()) for a, b in _cut_one_fit_at_a_time(rec, track)]
+        assert flights == one

@@ -447,6 +447,60 @@ def _fits(t: np.ndarray, p: np.ndarray, i: int, ends: np.ndarray, rms_m: float) 
     return fits
 
 
+def _hopeless(
+    t: np.ndarray, p: np.ndarray, breaks: np.ndarray, rms_m: float, min_duration_s: float
+) -> np.ndarray:
+    """For each start i, whether no run from it can be a flight of ``min_duration_s``: its
+    shortest such run, samples [i, E) with E - 1 the first sample ``min_duration_s`` on,
+    runs past the track, is cut by a gap (the growth's stop, from i + 10, before E), or
+    (E beyond the first ten) misfits the parabola beyond rounding's doubt. The growth of a
+    run from i tests every end up to E in turn, so it would stop before E: the start is
+    rejected either way. Shape (len(t),)."""
+    n = len(t)
+    out = np.ones(n, dtype=bool)
+    if n < 11:
+        return out
+    e = np.searchsorted(t, t + min_duration_s)  # t[e] >= t_i + d, as far as rounding says
+    e = np.minimum(e, n - 1)
+    starts = np.arange(n)
+    e += (t[e] - t < min_duration_s) & (e < n - 1)  # the exact test, one sample either way
+    back = np.maximum(e - 1, starts)
+    e -= (t[back] - t >= min_duration_s) & (back > starts)
+    reached = t[e] - t >= min_duration_s
+    end = e + 1  # the run [i, end) holds the first sample min_duration_s on
+    cut = np.searchsorted(breaks, starts + 10)
+    stop = np.append(breaks, n)[cut]  # the growth's stop from i + 10: a gap, or the end
+    # Only where the growth tests `end` itself (beyond the first ten) is its misfit decisive.
+    open_ = reached & (stop >= end) & (end > starts + 10)
+    for chunk in np.array_split(np.flatnonzero(open_), max(1, int(open_.sum()) // 512 + 1)):
+        if len(chunk):
+            out[chunk] = _misfit_by_far(t, p, chunk, end[chunk], rms_m)
+    return out
+
+
+def _misfit_by_far(t, p, starts, ends, rms_m) -> np.ndarray:
+    """For runs [starts[k], ends[k]): whether the parabola misfits beyond any doubt, the
+    residual over `_fits`'s bound by more than four times its rounding slack (NaN: False);
+    the same sums, padded to the longest run."""
+    width = int(np.max(ends - starts))
+    index = starts[:, None] + np.arange(width)[None, :]
+    inside = index < ends[:, None]
+    index = np.minimum(index, len(t) - 1)
+    x = np.where(inside, t[index] - t[starts][:, None], 0.0)
+    y = np.where(inside[..., None], p[index] - p[starts][:, None, :], 0.0)
+    y[..., 2] += np.where(inside, 0.5 * G * x**2, 0.0)
+    n = inside.sum(axis=1).astype(float)
+    sx, sxx = x.sum(axis=1), (x * x).sum(axis=1)
+    sy, syy, sxy = y.sum(axis=1), (y * y).sum(axis=1), (x[..., None] * y).sum(axis=1)
+    vxx = sxx - sx**2 / n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vxy = sxy - sx[:, None] * sy / n[:, None]
+        rss = np.sum(syy - sy**2 / n[:, None] - vxy**2 / vxx[:, None], axis=1)
+        # `_fits`'s rounding bound on these sums, four times: its own and this order's.
+        slack = 4.0 * 32.0 * n * np.finfo(float).eps * np.sum(syy, axis=1) * (1.0 + sxx / vxx)
+        return (vxx > 0.0) & (rss - 3.0 * n * rms_m**2 > slack)
+
+
 def cut_flights(
     rec: Recording,
     track: np.ndarray,
@@ -460,15 +514,18 @@ def cut_flights(
     From each start, the first ten valid samples must fit; the run then grows one sample at
     a time while the next sample is at most 15 frames on and the run still fits. The runs
     of one start are judged together (`_fits`), a few array operations instead of a fit
-    per sample and start."""
+    per sample and start. A start whose shortest long-enough run clearly does not fit, or
+    is cut by a gap, is passed over at once (`_hopeless`: the growth would stop before it),
+    so a track that is never a flight costs a few array operations, not a fit per start."""
     valid = np.where(np.all(np.isfinite(track), axis=1))[0]
     t_v, p_v = rec.t_s[valid], track[valid]
     breaks = np.flatnonzero(np.diff(valid) > 15) + 1  # j with valid[j] - valid[j - 1] > 15
+    hopeless = _hopeless(t_v, p_v, breaks, rms_m, min_duration_s)
     flights = []
     i = 0
     while i < len(valid) - 10:
         j = i + 10
-        if not _fits(t_v, p_v, i, np.array([j]), rms_m)[0]:
+        if hopeless[i] or not _fits(t_v, p_v, i, np.array([j]), rms_m)[0]:
             i += 1
             continue
         after = np.searchsorted(breaks, j)
