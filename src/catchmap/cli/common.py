@@ -182,3 +182,9 @@ def _maybe_report(args: argparse.Namespace, doc: dict, source) -> None:
 
     page = write_report(results_of(doc, str(source)), args.report)
     print(f"wrote {page}")
+
+
+def _say_wrote(path) -> None:
+    """Say where an output went, unless it went to standard output (it would mix in)."""
+    if not is_stdout(path):
+        print(f"wrote {path}")

@@ -14,6 +14,7 @@ from catchmap.cli.common import (
     _joint_config,
     _maybe_report,
     _results_name,
+    _say_wrote,
     _source,
     _throw_source,
     _vision_config,
@@ -146,5 +147,5 @@ def _write_eval_json(args: argparse.Namespace, summary, records, vision_config) 
     }
     if args.json is not None:
         write_json(args.json, json_ready(doc))
-        print(f"wrote {args.json}")
+        _say_wrote(args.json)
     _maybe_report(args, json_ready(doc), _results_name(args, "eval"))

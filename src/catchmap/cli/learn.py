@@ -7,6 +7,7 @@ from pathlib import Path
 
 from catchmap.arm.profiles import DEFAULT_PROFILE, PROFILES
 from catchmap.cli.checks import _check_file
+from catchmap.cli.common import _say_wrote
 from catchmap.cli.flags import _path
 from catchmap.files import write_json
 
@@ -71,4 +72,4 @@ def _learn(args: argparse.Namespace) -> None:
     print(f"wrote {args.out}")
     if args.json is not None:
         write_json(args.json, summary)
-        print(f"wrote {args.json}")
+        _say_wrote(args.json)

@@ -10,6 +10,7 @@ from catchmap.cli.common import (
     _joint_config,
     _maybe_report,
     _results_name,
+    _say_wrote,
     _source,
 )
 from catchmap.errors import Interrupted
@@ -87,7 +88,7 @@ def _compare_study(args, names, points, vision_configs, workers) -> None:
         doc = json_ready(doc)
         if args.json is not None:
             write_json(args.json, doc)
-            print(f"wrote {args.json}")
+            _say_wrote(args.json)
         _maybe_report(args, doc, _results_name(args, "compare"))
 
 
@@ -150,5 +151,5 @@ def _write_comparison(args: argparse.Namespace, comparison, title: str, vision_c
         doc = json_ready({**comparison.as_dict(), **_source(args, vision_config)})
         if args.json is not None:
             write_json(args.json, doc)
-            print(f"wrote {args.json}")
+            _say_wrote(args.json)
         _maybe_report(args, doc, _results_name(args, "compare"))

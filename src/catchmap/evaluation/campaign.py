@@ -304,8 +304,8 @@ class RecordStream:
         exists = self.path.is_file() and self.path.stat().st_size > 0
         if exists and not resume:
             raise CatchmapError(
-                f"{self.path} holds an earlier run's throws; add --resume to continue it, "
-                "or remove the file to start again"
+                f"{self.path} already exists; add --resume to continue the campaign it "
+                "holds, or remove it to start again"
             )
         if exists:
             self._read()
