@@ -115,3 +115,28 @@ def test_wrong_shapes_are_refused_not_written_past(x_size, n, on_size, rows):
     with pytest.raises(ValueError, match="fly: x needs 24 values"):
         _core.fly(np.zeros(x_size), n, 1e-3, -1, np.zeros(on_size, dtype=np.uint8), out)
     assert not out.any()
+
+
+def test_the_first_entry_into_a_sphere_is_the_parabola_s():
+    """A drag-free flight is a parabola, which RK4 and the step's cubic Hermite curve hold
+    exactly: the entry time is the quartic's first root, to the bisection's 2⁻³⁰ of a step."""
+    model = np.array([0.0, -G, 0.0, 0.0, 0.0, 0.0])
+    center, radius = np.array([0.2, 0.1, 1.2]), 0.75
+    out = np.empty(7)
+    for p0, v0 in (([3.0, 0.2, 1.5], [-8.0, 0.0, 1.0]), ([2.5, -0.4, 1.0], [-6.0, 0.8, 2.0])):
+        p0, v0 = np.array(p0), np.array(v0)
+        assert _core.first_entry(model, p0, v0, center, radius, 750, 2e-3, out)
+        d = p0 - center  # |d + v t - g t² z / 2|² = r², in powers of t
+        a2 = np.array([0.0, 0.0, -G / 2])
+        quartic = [a2 @ a2, 2 * v0 @ a2, v0 @ v0 + 2 * d @ a2, 2 * d @ v0, d @ d - radius**2]
+        t = min(r.real for r in np.roots(quartic) if abs(r.imag) < 1e-9 and r.real > 0)
+        assert out[0] == pytest.approx(t, abs=1e-9)
+        np.testing.assert_allclose(out[1:4], p0 + v0 * t + a2 * t * t, atol=1e-8)
+        np.testing.assert_allclose(out[4:7], v0 + 2 * a2 * t, atol=1e-6)
+    inside, away = center + 0.1, np.array([3.0, 0.0, 1.0])
+    assert not _core.first_entry(
+        model, inside, np.array([1.0, 0, 0]), center, radius, 750, 2e-3, out
+    )
+    assert not _core.first_entry(model, away, np.array([5.0, 0, 0]), center, radius, 750, 2e-3, out)
+    nan = np.array([np.nan, 0.0, 1.0])
+    assert not _core.first_entry(model, nan, np.array([-5.0, 0, 0]), center, radius, 750, 2e-3, out)

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from catchmap import _core
+from catchmap.ball.flight import ball_model
 from catchmap.ball.params import BallParams
 from catchmap.errors import InvalidParameter
-from catchmap.perception.estimator import BallEstimator, EstimatorConfig, ball_model
+from catchmap.perception.estimator import BallEstimator, EstimatorConfig
 
 CALM = BallParams(drag_coefficient=0.0)  # gravity only
 G = CALM.gravity

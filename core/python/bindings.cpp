@@ -38,6 +38,17 @@ void fly(Params x, int n, double dt, int turn, Flags on, Rows out) {
   catchmap::fly(x.data(), n, dt, turn, on.data(), out.data());
 }
 
+using Model = nb::ndarray<const double, nb::shape<6>, nb::c_contig, nb::device::cpu>;
+using Out7 = nb::ndarray<double, nb::shape<7>, nb::c_contig, nb::device::cpu>;
+
+bool first_entry(Model model, Vec p, Vec v, Vec center, double radius, int steps, double h,
+                 Out7 out) {
+  const double* m = model.data();
+  const catchmap::BallModel ball{m[0], m[1], m[2], {m[3], m[4], m[5]}};
+  return catchmap::first_entry(ball, p.data(), v.data(), center.data(), radius, steps, h,
+                               out.data());
+}
+
 // A copy of n doubles as a NumPy array of the given shape (owned by Python).
 Array copy_of(const double* data, std::initializer_list<std::size_t> shape) {
   std::size_t size = 1;
@@ -165,6 +176,10 @@ NB_MODULE(_core, m) {
         nb::arg("on").noconvert(), nb::arg("out").noconvert(),
         nb::call_guard<nb::gil_scoped_release>(),
         "One ball flight into `out`, (n + 1, 9) rows of p, v, a (catchmap/flight.hpp).");
+  m.def("first_entry", &first_entry, nb::arg("ball").noconvert(), nb::arg("p").noconvert(),
+        nb::arg("v").noconvert(), nb::arg("center").noconvert(), nb::arg("radius"),
+        nb::arg("steps"), nb::arg("h"), nb::arg("out").noconvert(),
+        "Where a flight first enters a sphere: (t, p, v) into out (catchmap/flight.hpp).");
   bind_estimator(m);
   bind_scene(m);
 }

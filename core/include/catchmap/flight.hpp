@@ -5,6 +5,8 @@
 
 #include <cstdint>
 
+#include "catchmap/ball.hpp"
+
 namespace catchmap {
 
 // The number of values in a flight's parameters `x` (see fly()).
@@ -21,5 +23,13 @@ inline constexpr int kFlightParams = 24;
 // Operations are in a fixed order (compiled with -ffp-contract=off), so the samples are
 // the same bit for bit wherever it runs. Allocates nothing.
 void fly(const double* x, int n, double dt, int turn, const std::uint8_t* on, double* out);
+
+// Where a flight from (p, v) under `ball` first enters the sphere of `radius` [m] about
+// `center`: RK4 steps of h [s] (at most `steps` of them, stopping where the ball falls
+// below the floor, z < 0), then 30 bisections on the step's cubic Hermite curve.
+// Writes (the time after the start [s], p (3), v (3)) into out and returns true; false
+// where it does not enter (or starts inside). Allocates nothing.
+bool first_entry(const BallModel& ball, const double p[3], const double v[3],
+                 const double center[3], double radius, int steps, double h, double out[7]);
 
 }  // namespace catchmap

@@ -15,6 +15,14 @@ from catchmap.ball.throw import Throw
 from catchmap.errors import InvalidParameter
 
 
+def ball_model(ball: BallParams) -> tuple[float, ...]:
+    """The core's ``BallModel`` of a ball (``core/include/catchmap/ball.hpp``): minus the
+    drag per speed², minus gravity, the Magnus coefficient (0: no lift) and the spin
+    [rad/s]."""
+    magnus = ball.magnus_per_spin if ball.lift_coefficient > 0 else 0.0
+    return (-ball.drag_per_speed2, -ball.gravity, magnus, *(float(w) for w in ball.spin))
+
+
 def acceleration(
     v_world: np.ndarray, ball: BallParams = DEFAULT_BALL, extra: np.ndarray | None = None
 ) -> np.ndarray:

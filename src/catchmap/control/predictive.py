@@ -1,7 +1,7 @@
 """Predict-then-plan catching: the classical rival of the direct mapping (issue 10).
 
 From the ball state the controller is given, the flight is predicted with the estimator's
-own model (:mod:`catchmap.ball.flight`: gravity and quadratic drag of the nominal ball) to
+own model (the core's ``first_entry``: gravity and quadratic drag of the nominal ball) to
 where it crosses the *same* catching surface as the direct mapping's (the elbow at
 ``q_alpha``: with the shoulder's axes crossing, a sphere about the shoulder). There the
 catch state is inverse kinematics, ``q* = l_c⁻¹(r*)`` and ``q̇* = J_c⁻¹ v*``: the hand
@@ -39,8 +39,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from catchmap import _core
 from catchmap.arm.robot import Q_READY, Robot
-from catchmap.ball.flight import _Accel, _hermite, rk4_step
+from catchmap.ball.flight import ball_model
 from catchmap.ball.params import DEFAULT_BALL, BallParams
 from catchmap.control.direct import CatchController, ControllerConfig, _not_copyable
 from catchmap.errors import InvalidParameter, MappingError
@@ -83,46 +84,20 @@ def predict_crossing(
     step_s: float = PREDICT_STEP_S,
 ) -> Crossing | None:
     """The first entry of the flight from ``(p, v)`` at ``t_s`` into the sphere of
-    ``radius`` about ``center``, by RK4 in steps of ``step_s`` and cubic Hermite
-    interpolation within the step; None where it does not enter within ``horizon_s`` (or
-    starts inside, or falls below the floor first)."""
-    accel = _Accel(ball, None)
-    c = [float(x) for x in center]
-    r2 = radius * radius
-
-    def dist2(q):
-        return (q[0] - c[0]) ** 2 + (q[1] - c[1]) ** 2 + (q[2] - c[2]) ** 2
-
-    pos, vel = [float(x) for x in p], [float(x) for x in v]
-    if dist2(pos) <= r2:
-        return None
-    h = step_s
-    for k in range(int(horizon_s / step_s)):
-        p1, v1 = rk4_step(pos, vel, h, accel)
-        if dist2(p1) <= r2:
-            u, pu, vu = _entry(np.array(pos), np.array(vel), np.array(p1), np.array(v1), h, c, r2)
-            return Crossing(t_s + (k + u) * h, pu, vu)
-        if p1[2] < 0.0:
-            return None
-        pos, vel = p1, v1
-    return None
+    ``radius`` about ``center``: the core's ``first_entry`` (RK4 in steps of ``step_s``
+    under the ball's model, bisection on the step's cubic Hermite curve); None where it
+    does not enter within ``horizon_s`` (or starts inside, or falls below the floor first)."""
+    out = np.empty(7)
+    model = np.array(ball_model(ball))
+    found = _core.first_entry(
+        model, _vector(p), _vector(v), _vector(center), float(radius),
+        int(horizon_s / step_s), float(step_s), out,
+    )  # fmt: skip
+    return Crossing(t_s + out[0], out[1:4].copy(), out[4:7].copy()) if found else None
 
 
-def _entry(p0, v0, p1, v1, h, center, r2):
-    """Bisection on the Hermite cubic of one step for where it enters the sphere."""
-    lo, hi = 0.0, 1.0
-    for _ in range(30):
-        u = 0.5 * (lo + hi)
-        if np.sum((_hermite(p0, v0, p1, v1, h, u) - center) ** 2) <= r2:
-            hi = u
-        else:
-            lo = u
-    u = hi
-    # The velocity of the cubic at u, and the position.
-    u2 = u * u
-    dp = (6 * u2 - 6 * u) * p0 + (3 * u2 - 4 * u + 1) * h * v0
-    dp += (-6 * u2 + 6 * u) * p1 + (3 * u2 - 2 * u) * h * v1
-    return u, _hermite(p0, v0, p1, v1, h, u), dp / h
+def _vector(x) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=float).reshape(3)
 
 
 class PredictiveController(CatchController):

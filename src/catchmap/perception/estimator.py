@@ -16,6 +16,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from catchmap import _core
+from catchmap.ball.flight import ball_model
 from catchmap.ball.params import DEFAULT_BALL, BallParams
 from catchmap.control.types import BallState
 from catchmap.errors import InvalidParameter
@@ -78,13 +79,6 @@ _SETTINGS = (
     "max_predict_s",
     "manoeuvre_s",
 )
-
-
-def ball_model(ball: BallParams) -> tuple[float, ...]:
-    """The core's BallModel of a ball: minus the drag per speed², minus gravity, the
-    Magnus coefficient (0: no lift) and the spin [rad/s]."""
-    magnus = ball.magnus_per_spin if ball.lift_coefficient > 0 else 0.0
-    return (-ball.drag_per_speed2, -ball.gravity, magnus, *(float(w) for w in ball.spin))
 
 
 class BallEstimator:
