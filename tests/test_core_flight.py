@@ -138,5 +138,14 @@ def test_the_first_entry_into_a_sphere_is_the_parabola_s():
         model, inside, np.array([1.0, 0, 0]), center, radius, 750, 2e-3, out
     )
     assert not _core.first_entry(model, away, np.array([5.0, 0, 0]), center, radius, 750, 2e-3, out)
+    # A slow ball falls below the floor first; with drag (k = -0.01) the ball arrives later.
+    low, slow = np.array([3.0, 0.0, 0.3]), np.array([-1.0, 0.0, 0.0])
+    assert not _core.first_entry(model, low, slow, center, radius, 750, 2e-3, out)
+    p0, v0 = np.array([3.0, 0.2, 1.5]), np.array([-8.0, 0.0, 1.0])
+    _core.first_entry(model, p0, v0, center, radius, 750, 2e-3, out)
+    calm = out[0]
+    drag = np.array([-0.01, -G, 0.0, 0.0, 0.0, 0.0])
+    assert _core.first_entry(drag, p0, v0, center, radius, 750, 2e-3, out) and out[0] > calm + 1e-3
+    assert not _core.first_entry(model, p0, v0, center, radius, 100, 2e-3, out)  # 0.2 s: short
     nan = np.array([np.nan, 0.0, 1.0])
     assert not _core.first_entry(model, nan, np.array([-5.0, 0, 0]), center, radius, 750, 2e-3, out)

@@ -599,12 +599,33 @@ def test_a_start_is_passed_over_only_where_its_run_could_not_be_a_flight(monkeyp
         if gap_at is not None:
             track[k[0] + gap_at : k[0] + gap_at + 16] = np.nan  # a gap of 16 frames
         tracks.append(track)
+    # Where ten samples already last 0.2 s: an occlusion after 40 samples, a marker seen
+    # every 8th frame.
+    long_gap = tracks[-1].copy()
+    k = np.flatnonzero(t >= 1.0)[0]
+    long_gap[k + 40 : k + 95] = np.nan
+    sparse = tracks[-1].copy()
+    sparse[np.arange(900) % 8 != 0] = np.nan
+    tracks += [long_gap, sparse]
     rec = SimpleNamespace(t_s=t, name="r")
-    pruned = [[(len(f.t_s), f.p_world[0].tolist()) for f in cut_flights(rec, x)] for x in tracks]
+    slow = SimpleNamespace(t_s=np.arange(30) / 30.0, name="r30")  # a 30 Hz recording
+    s = slow.t_s[3:24] - slow.t_s[3]
+    at_30 = np.full((30, 3), np.nan)
+    at_30[3:24] = np.column_stack([2.0 - 4.0 * s, 0.1 + 0.5 * s, 1.0 + 3.0 * s - 4.905 * s**2])
+    cases = [(rec, x, {}) for x in tracks] + [
+        (slow, at_30, {}),
+        (rec, tracks[2], {"min_duration_s": 0.02}),
+    ]
+
+    def cuts(rec, track, options):
+        return [(len(f.t_s), f.p_world[0].tolist()) for f in cut_flights(rec, track, **options)]
+
+    pruned = [cuts(*case) for case in cases]
     monkeypatch.setattr(mocap, "_hopeless", lambda t, p, *rest: np.zeros(len(t), dtype=bool))
-    unpruned = [[(len(f.t_s), f.p_world[0].tolist()) for f in cut_flights(rec, x)] for x in tracks]
+    unpruned = [cuts(*case) for case in cases]
     assert pruned == unpruned
-    assert sum(map(len, pruned)) >= 3 and pruned[0] == pruned[1] == []
-    for track, flights in zip(tracks, pruned, strict=True):
-        one = [(b - a + 1, track[a].tolist()) for a, b in _cut_one_fit_at_a_time(rec, track)]
-        assert flights == one
+    assert sum(map(len, pruned)) >= 7 and pruned[0] == pruned[1] == []
+    assert all(pruned[-4:])  # each border case found its flight
+    for (rec, track, options), flights in zip(cases, pruned, strict=True):
+        cut = _cut_one_fit_at_a_time(rec, track, **options)
+        assert flights == [(b - a + 1, track[a].tolist()) for a, b in cut]

@@ -470,6 +470,8 @@ def _hopeless(
     end = e + 1  # the run [i, end) holds the first sample min_duration_s on
     cut = np.searchsorted(breaks, starts + 10)
     stop = np.append(breaks, n)[cut]  # the growth's stop from i + 10: a gap, or the end
+    # Where the first ten already last long enough, their own fit decides: not passed over.
+    out[reached & (stop >= end) & (end <= starts + 10)] = False
     # Only where the growth tests `end` itself (beyond the first ten) is its misfit decisive.
     open_ = reached & (stop >= end) & (end > starts + 10)
     for chunk in np.array_split(np.flatnonzero(open_), max(1, int(open_.sum()) // 512 + 1)):

@@ -91,7 +91,7 @@ def predict_crossing(
     model = np.array(ball_model(ball))
     found = _core.first_entry(
         model, _vector(p), _vector(v), _vector(center), float(radius),
-        int(horizon_s / step_s), float(step_s), out,
+        min(int(horizon_s / step_s), 2**31 - 1), float(step_s), out,
     )  # fmt: skip
     return Crossing(t_s + out[0], out[1:4].copy(), out[4:7].copy()) if found else None
 
