@@ -50,6 +50,13 @@ def ratios(rig, throws, run) -> tuple[float, float, float]:
     return tuple(float(np.median(column)) for column in zip(*pairs, strict=True))
 
 
+def stepped(rig, throw, _ran=None) -> int:
+    """How many steps the simulation took on ``throw`` (just run: ``_ran`` is what the run
+    returned): every one, the judge's shake included (it runs the controller and the
+    physics as the throw does)."""
+    return round((float(rig.sim.data.time) - float(throw.t_s[0])) / rig.sim.dt_s)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--n", type=int, default=6, help="throws per vision mode")
@@ -58,8 +65,10 @@ def main() -> None:
     for vision in ("ideal", "stereo"):
         rig = build_rig(vision=vision)
         run_throw(throws[0], rig)  # warm up (compiled cycle, caches)
-        raw, loop, ratio = ratios(rig, throws, lambda r, t: simulate(r, t).steps)
-        _, whole, whole_ratio = ratios(rig, throws, lambda r, t: run_throw(t, r).sim_steps)
+        # Every simulated step counts, the shake's too: until 2026-12-24 the shake's steps
+        # (1,200 a held ball) were timed but not counted, and the ratio read half or less.
+        raw, loop, ratio = ratios(rig, throws, lambda r, t: stepped(r, t, simulate(r, t)))
+        _, whole, whole_ratio = ratios(rig, throws, lambda r, t: stepped(r, t, run_throw(t, r)))
         print(
             f"{vision:>6}: closed-loop step {loop * 1e6:6.0f} µs, raw mj_step {raw * 1e6:4.0f} µs,"
             f" speed ratio {ratio:.3f}; with the throw's analysis {whole * 1e6:6.0f} µs,"
