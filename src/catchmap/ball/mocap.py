@@ -474,9 +474,13 @@ def _hopeless(
     out[reached & (stop >= end) & (end <= starts + 10)] = False
     # Only where the growth tests `end` itself (beyond the first ten) is its misfit decisive.
     open_ = reached & (stop >= end) & (end > starts + 10)
-    for chunk in np.array_split(np.flatnonzero(open_), max(1, int(open_.sum()) // 512 + 1)):
-        if len(chunk):
-            out[chunk] = _misfit_by_far(t, p, chunk, end[chunk], rms_m)
+    # In chunks of about 2^18 window samples (a few MB of work arrays at any frame rate).
+    todo = np.flatnonzero(open_)
+    width = int(np.max(end[todo] - todo)) if len(todo) else 1
+    per_chunk = max(1, (1 << 18) // width)
+    for k in range(0, len(todo), per_chunk):
+        chunk = todo[k : k + per_chunk]
+        out[chunk] = _misfit_by_far(t, p, chunk, end[chunk], rms_m)
     return out
 
 
