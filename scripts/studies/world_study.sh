@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The honest-world figures of the docs (docs/catching.md): every family with ideal and stereo vision
+# The honest-world figures of the docs (docs/results.md; earlier runs in docs/catching.md): every family with ideal and stereo vision
 # (n = 200 each, seed 2), and success against the camera rate on `paper` and `deflect`
 # (n = 100 each). JSON files go to ${OUT:-study}/; `catchmap table` makes the tables (the last lines).
 set -euo pipefail
