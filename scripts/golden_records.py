@@ -1,7 +1,8 @@
 """Golden per-throw records: how a move of code into the core is checked (issue 30).
 
 ``record`` runs the screen throws (every generated family, stereo vision, the direct
-controller and the intercept rival, development seed 31: docs/seeds.md) and writes their
+controller and the intercept rival, development seed 31: docs/seeds.md; ``--screen
+rivals``: the predictive baselines, ideal vision) and writes their
 records, one JSON line each; ``check`` runs them again and compares throw by throw with a
 recorded file (``--keep`` writes the new records too); ``compare`` compares two recorded
 files without running. Every outcome (success, miss reason, catch kind, steps, the
@@ -26,8 +27,12 @@ from catchmap.cli import main as catchmap
 
 FAMILIES = ("paper", "wide", "spin", "gust", "deflect", "late", "lob", "thrower")
 SEED = 31
-# (controller, throws per family)
-SCREEN = (("direct", 25), ("intercept", 5))
+# The screens: their vision and (controller, throws per family). `rivals`: the simple
+# predict-then-plan baselines, whose flight prediction moved into the core.
+SCREENS = {
+    "default": ("stereo", (("direct", 25), ("intercept", 5))),
+    "rivals": ("ideal", (("predictive", 6), ("predict-once", 6))),
+}
 # A record's fields that are outcomes: compared exactly.
 OUTCOMES = (
     "name",
@@ -44,15 +49,16 @@ OUTCOMES = (
 )
 
 
-def run_screen(workers: int, families=FAMILIES, screen=SCREEN) -> list[dict]:
+def run_screen(workers: int, families=FAMILIES, screen: str = "default") -> list[dict]:
     """Every screen throw's record, tagged with its controller and family."""
+    vision, runs = SCREENS[screen]
     records = []
     with tempfile.TemporaryDirectory() as tmp:
-        for controller, n in screen:
+        for controller, n in runs:
             for family in families:
                 out = Path(tmp) / f"{controller}-{family}.jsonl"
                 argv = ["eval", "--scenario", family, "--n", str(n), "--seed", str(SEED)]
-                argv += ["--vision", "stereo", "--controller", controller]
+                argv += ["--vision", vision, "--controller", controller]
                 argv += ["--workers", str(workers), "--jsonl", str(out)]
                 if catchmap(argv) not in (0, None):
                     sys.exit(f"golden_records: {' '.join(argv)} failed")
@@ -97,12 +103,13 @@ def main() -> None:
     parser.add_argument("new", type=Path, nargs="?", help="compare: the other records")
     parser.add_argument("--keep", type=Path, help="check: also write the new records here")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--screen", choices=tuple(SCREENS), default="default")
     parser.add_argument("--rtol", type=float, default=1e-6, help="relative (default 1e-6)")
     parser.add_argument("--atol", type=float, default=1e-9, help="absolute (default 1e-9)")
     args = parser.parse_args()
     if args.action == "compare":
         sys.exit(_compare(_read(args.path), _read(args.new), args.rtol, args.atol))
-    records = run_screen(args.workers)
+    records = run_screen(args.workers, screen=args.screen)
     if args.action == "record" or args.keep:
         out = args.path if args.action == "record" else args.keep
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -318,8 +318,7 @@ def _fly_one(throw: Throw, n: int, dt_s: float):
         [
             np.asarray(throw.p_world[0], dtype=float),
             np.asarray(throw.v_release, dtype=float),
-            [-ball.drag_per_speed2, -ball.gravity, ball.magnus_per_spin],
-            np.asarray(ball.spin, dtype=float),
+            ball_model(ball),
             gust[0],
             rotation[0].ravel(),
         ]
@@ -387,8 +386,7 @@ class FlightPredictor:
         self.ball, self.n, self.dt_s = ball, int(n), float(dt_s)
         self.states = np.zeros((self.n + 1, 9))
         self._x = np.zeros(24)
-        self._x[6:9] = (-ball.drag_per_speed2, -ball.gravity, ball.magnus_per_spin)
-        self._x[9:12] = np.asarray(ball.spin, dtype=float)
+        self._x[6:12] = ball_model(ball)
         self._x[15:24] = np.eye(3).ravel()
         self._calm = np.zeros(self.n + 1, dtype=np.uint8)
 

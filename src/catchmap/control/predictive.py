@@ -34,6 +34,7 @@ throws.)
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -88,12 +89,28 @@ def predict_crossing(
     under the ball's model, bisection on the step's cubic Hermite curve); None where it
     does not enter within ``horizon_s`` (or starts inside, or falls below the floor first)."""
     out = np.empty(7)
-    model = np.array(ball_model(ball))
+    model = _model_of(ball)
     found = _core.first_entry(
         model, _vector(p), _vector(v), _vector(center), float(radius),
         min(int(horizon_s / step_s), 2**31 - 1), float(step_s), out,
     )  # fmt: skip
     return Crossing(t_s + out[0], out[1:4].copy(), out[4:7].copy()) if found else None
+
+
+def _model_of(ball: BallParams) -> np.ndarray:
+    """The ball's core model as an array, made once per ball (a ball that cannot be
+    hashed, e.g. its spin a list: made each time)."""
+    try:
+        return _cached_model(ball)
+    except TypeError:
+        return np.array(ball_model(ball))
+
+
+@functools.lru_cache(maxsize=32)
+def _cached_model(ball: BallParams) -> np.ndarray:
+    model = np.array(ball_model(ball))
+    model.flags.writeable = False
+    return model
 
 
 def _vector(x) -> np.ndarray:
